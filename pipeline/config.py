@@ -1,0 +1,56 @@
+"""`RunConfig`: everything that decides a pipeline run, saved in `run.json`."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Method = Literal["reason", "reason-wobd", "cgh"]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class ReasonerConfig(_Section):
+    name: str = Field(default="cues", description="a key of pipeline.reasoners.REASONERS")
+    model: str = Field(default="", description="model name for server back ends")
+    base_url: str | None = None
+    api_key_env: str = Field(default="OPENAI_API_KEY", description="environment variable holding the key")
+    concurrency: int = Field(default=4, ge=1, le=256, description="calls in flight")
+    max_retries: int = Field(default=4, ge=0, le=20)
+    timeout_s: float = Field(default=120.0, gt=0)
+    cache_dir: str | None = Field(default=None, description="disk cache; default RUN/cache")
+    prompts_dir: str | None = Field(default=None, description="your own prompt templates")
+
+
+class ContextConfig(_Section):
+    """The interaction context estimator's frustum and rendering."""
+
+    hfov_deg: float = Field(default=120.0, gt=10, lt=180, description="a person's horizontal field of view")
+    vfov_deg: float = Field(default=90.0, gt=10, lt=180)
+    range_m: float = Field(default=8.0, gt=0)
+    width: int = Field(default=128, ge=16, le=1024, description="pixels of the person's depth image")
+    min_visibility: float = Field(default=0.1, ge=0, le=1, description="SOI below which an entity is unseen")
+
+
+class ConsolidationConfig(_Section):
+    tau: float = Field(default=0.4, gt=0, le=1)
+    n_min: int = Field(default=2, ge=1)
+
+
+class RunConfig(_Section):
+    method: Method = "reason"
+    detections: str = Field(default="oracle", description="a key of pipeline.detections.DETECTORS")
+    detections_dir: str | None = Field(default=None, description="gsa_detections_<variant> folder")
+    heads: str = Field(default="oracle", description="a key of pipeline.heads.HEAD_SOURCES")
+    heads_dir: str | None = Field(default=None, description="folder of head files (source 'file')")
+    head_noise_deg: float = Field(default=0.0, ge=0, le=180)
+    seed: int = Field(default=0, ge=0, description="seeds head noise and nothing else")
+    map_path: str | None = Field(default=None, description="map.json; default: fuse one from detections")
+    frame_stride: int = Field(default=1, ge=1, description="process every k-th frame")
+    markers: bool = Field(default=False, description="write the marker images")
+    reasoner: ReasonerConfig = Field(default_factory=ReasonerConfig)
+    context: ContextConfig = Field(default_factory=ContextConfig)
+    consolidation: ConsolidationConfig = Field(default_factory=ConsolidationConfig)

@@ -1,0 +1,26 @@
+"""Per-frame detections behind one interface, one module per back end (`DETECTORS`).
+
+`oracle` reads the renderer's instance masks and class table (a perfect detector and
+segmenter); `conceptgraphs` reads the `gsa_detections_<variant>` pickles ConceptGraphs'
+detection scripts write (Grounded-SAM, YOLO-World + SAM, ...), so real data plugs in.
+"""
+
+from __future__ import annotations
+
+from pipeline.detections.base import PERSON_CLASSES, Detection, Detector, is_person
+
+DETECTORS: dict[str, str] = {
+    # name -> "module:Class"; imported on use so a back end's libraries load only when chosen
+    "oracle": "pipeline.detections.oracle:OracleDetector",
+    "conceptgraphs": "pipeline.detections.conceptgraphs:ConceptGraphsDetector",
+}
+
+
+def make_detector(name: str, dataset, **options) -> Detector:
+    """The detector `name` over `dataset` (a `RobotDataset`); InputError for an unknown name."""
+    from pipeline.registry import load_backend
+
+    return load_backend(DETECTORS, name, "detector")(dataset, **options)
+
+
+__all__ = ["DETECTORS", "PERSON_CLASSES", "Detection", "Detector", "is_person", "make_detector"]

@@ -1,0 +1,41 @@
+"""`oracle` detections: the renderer's instance masks and class table, a perfect detector.
+
+Entity ids are dropped on purpose: downstream stages see only class, mask and box, as they
+would from a real detector, so their associations across frames are their own work.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.detections.base import Detection
+
+# Structure a robot's object map leaves to its background layer (ConceptGraphs' bg classes).
+BACKGROUND_CLASSES = frozenset({"wall", "floor", "ceiling"})
+
+
+class OracleDetector:
+    name = "oracle"
+
+    def __init__(self, dataset, min_pixels: int = 30, include_background: bool = False) -> None:
+        self.dataset = dataset
+        self.min_pixels = min_pixels
+        table = dataset.class_table.instances
+        self.classes = {
+            e.instance_id: ("person" if e.kind == "human" else e.class_name)
+            for e in table
+            if include_background or e.semantic_class not in BACKGROUND_CLASSES
+        }
+
+    def detect(self, frame: int) -> list[Detection]:
+        mask = self.dataset.instance_mask(frame)
+        ids, counts = np.unique(mask, return_counts=True)
+        out = []
+        for value, count in zip(ids.tolist(), counts.tolist(), strict=True):
+            if value == 0 or count < self.min_pixels or value not in self.classes:
+                continue
+            m = mask == value
+            rows, cols = np.nonzero(m)
+            box = (float(cols.min()), float(rows.min()), float(cols.max() + 1), float(rows.max() + 1))
+            out.append(Detection(self.classes[value], m, box, 1.0))
+        return out

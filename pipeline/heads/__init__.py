@@ -1,0 +1,24 @@
+"""Per-frame head observations behind one interface (`HEAD_SOURCES`).
+
+`oracle` reads the files the render step writes (`frames/heads/%06d.json`), optionally with
+seeded Gaussian angular noise; `file` reads the same format from any external estimator
+(e.g. 6DRepNet360 after a head detector), so real data plugs in unchanged.
+"""
+
+from __future__ import annotations
+
+from pipeline.heads.base import HeadObservation, HeadObservationsFile, HeadSource
+
+HEAD_SOURCES: dict[str, str] = {
+    "oracle": "pipeline.heads.oracle:OracleHeads",
+    "file": "pipeline.heads.file:FileHeads",
+}
+
+
+def make_head_source(name: str, dataset, **options) -> HeadSource:
+    from pipeline.registry import load_backend
+
+    return load_backend(HEAD_SOURCES, name, "head source")(dataset, **options)
+
+
+__all__ = ["HEAD_SOURCES", "HeadObservation", "HeadObservationsFile", "HeadSource", "make_head_source"]

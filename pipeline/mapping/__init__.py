@@ -1,0 +1,1 @@
+"""The object 3D scene graph ReaSoN starts from: fused from detections, or imported."""

@@ -1,0 +1,57 @@
+"""`map.json`: the object 3DSG without humans, each node with its point cloud (PLY) and box."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from s3dsg.entities import EntityId
+from s3dsg.errors import InputError
+from s3dsg.geometry import Box3D
+from s3dsg.io import read_model, write_model
+from s3dsg.schema import Versioned
+
+MAP_CLOUDS = "map_clouds/{node_id}.ply"  # beside map.json
+
+
+class MapNode(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    id: EntityId
+    class_name: str = Field(min_length=1)
+    box: Box3D = Field(description="axis-aligned box of the node's points, world")
+    point_cloud: str = Field(description="PLY path relative to the map file's folder")
+    n_points: int = Field(ge=0)
+    n_detections: int = Field(default=1, ge=0, description="detections merged into it")
+    frames: list[int] = Field(default_factory=list, description="frames it was seen in")
+    confidence: float = Field(default=1.0, ge=0.0, le=1.0)
+
+
+class ObjectMap(Versioned):
+    scene_id: str
+    source: Literal["fused", "conceptgraphs"]
+    detections: str = Field(description="the detector it was fused from, or the imported file")
+    voxel_size: float = Field(gt=0, description="metres")
+    nodes: list[MapNode] = Field(default_factory=list)
+
+    @classmethod
+    def load(cls, path: str | Path) -> ObjectMap:
+        return read_model(path, cls)
+
+    def save(self, path: str | Path) -> Path:
+        return write_model(path, self)
+
+
+def node_cloud(map_path: str | Path, node: MapNode) -> np.ndarray:
+    """(N, 3) float64 world points of a node."""
+    from s3dsg.ply import read_ply
+
+    path = Path(map_path).parent / node.point_cloud
+    try:
+        cloud = read_ply(path)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: unreadable node cloud: {exc}") from None
+    return np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1).astype(np.float64)

@@ -1,0 +1,24 @@
+"""Reasoners: the models behind ReaSoN's three calls, one interface (`REASONERS`).
+
+`openai` speaks to any OpenAI-compatible Chat Completions server (GPT-5, vLLM or Ollama
+serving Qwen3-VL); `cues` is an offline, deterministic stand-in that plays the same roles
+from what a robot observes.
+"""
+
+from __future__ import annotations
+
+from pipeline.reasoners.base import CallOutcome, Reasoner, ReasonerCall, Task
+
+REASONERS: dict[str, str] = {
+    "cues": "pipeline.reasoners.cues:CuesReasoner",
+    "openai": "pipeline.reasoners.openai_backend:OpenAIReasoner",
+}
+
+
+def make_reasoner(name: str, **options) -> Reasoner:
+    from pipeline.registry import load_backend
+
+    return load_backend(REASONERS, name, "reasoner")(**options)
+
+
+__all__ = ["REASONERS", "CallOutcome", "Reasoner", "ReasonerCall", "Task", "make_reasoner"]
