@@ -18,6 +18,9 @@ FRAME_FILES: dict[str, str] = {
     "instance": "frames/instance/{frame:06d}.png",
     "semantic": "frames/semantic/{frame:06d}.png",
 }
+# Oracle head observations, one JSON file per frame (pipeline.heads.base.HeadObservationsFile);
+# not in FRAME_FILES, which lists the frame images.
+HEADS = "frames/heads/{frame:06d}.json"
 INTRINSICS = "camera/intrinsics.json"
 TRAJECTORY = "camera/trajectory.json"
 INSTANCES = "ids/instances.json"
@@ -32,6 +35,11 @@ RELATIONSHIPS = "relationships.json"
 def frame_path(root: str | Path, kind: FrameKind, frame: int) -> Path:
     """Where frame `frame`'s file of `kind` lives under the dataset root."""
     return Path(root) / FRAME_FILES[kind].format(frame=frame)
+
+
+def heads_path(root: str | Path, frame: int) -> Path:
+    """Where frame `frame`'s head observations live under the dataset root."""
+    return Path(root) / HEADS.format(frame=frame)
 
 
 class _Model(BaseModel):

@@ -6,8 +6,8 @@ trajectory `SeedSequence([seed, 1])`, the queries `[seed, 2]`, point clouds `[se
 id]`, contact-sheet colours `[seed, 4]`. Rendering draws nothing at random.
 
 Frames are rendered on the main thread while two threads encode and write them, with at most
-`MAX_QUEUED` frames waiting, so memory stays flat. A run resumes: frames whose five files all
-exist are skipped, and since a frame depends only on its number, the result equals an
+`MAX_QUEUED` frames waiting, so memory stays flat. A run resumes: frames whose five images and
+head file all exist are skipped, and since a frame depends only on its number, the result equals an
 uninterrupted run byte for byte.
 """
 
@@ -30,6 +30,7 @@ import numpy as np
 from s3dsg.camera import CameraIntrinsics, Trajectory
 from s3dsg.dataset import (
     FRAME_FILES,
+    HEADS,
     INSTANCE_CLOUD,
     INSTANCES,
     INTRINSICS,
@@ -41,6 +42,7 @@ from s3dsg.dataset import (
     DatasetManifest,
     FileEntry,
     frame_path,
+    heads_path,
 )
 from s3dsg.errors import InputError
 from s3dsg.io import atomic_write_bytes, model_text, write_model
@@ -50,6 +52,7 @@ from synth.config import SynthConfig
 from synth.output import COMPOSE_FILES, config_document, write_composed
 
 if TYPE_CHECKING:
+    from synth.render.heads import HeadObserver
     from synth.render.renderer import FrameImages, FrameRenderer
 
 TRAJECTORY_STREAM = 1
@@ -128,9 +131,9 @@ def check_same_render(out: Path, record: SceneRecord, trajectory: Trajectory) ->
 
 
 def frame_complete(out: Path, frame: int) -> bool:
-    """All five files of a frame are there and not empty (writes are atomic: never partial)."""
-    for kind in FRAME_FILES:
-        path = frame_path(out, kind, frame)  # type: ignore[arg-type]
+    """All five images and the head file of a frame are there and not empty (writes are atomic)."""
+    paths = [frame_path(out, kind, frame) for kind in FRAME_FILES]  # type: ignore[arg-type]
+    for path in [*paths, heads_path(out, frame)]:
         try:
             if path.stat().st_size == 0:
                 return False
@@ -204,11 +207,22 @@ def write_camera_and_ids(out: Path, record: SceneRecord, trajectory: Trajectory)
 # --- frames --------------------------------------------------------------------------------
 
 
-def write_frame(out: Path, frame: int, images: FrameImages) -> float:
-    """Encode and write one frame's five files; returns the seconds it took."""
+def write_frame(
+    out: Path,
+    frame: int,
+    images: FrameImages,
+    heads: HeadObserver | None = None,
+    camera_to_world: np.ndarray | None = None,
+) -> float:
+    """Encode and write one frame's five images and, given `heads` and the pose, its head file
+    (written first, so the images, which `frame_complete` checks too, come last); returns the
+    seconds it took."""
     from synth.render.encode import depth_to_mm, encode_exr_depth, encode_jpeg, encode_png16
 
     start = time.perf_counter()
+    if heads is not None and camera_to_world is not None:
+        observed = heads.observe(frame, camera_to_world, images.instance, images.depth)
+        write_model(heads_path(out, frame), observed)
     encoded = {
         "depth": encode_exr_depth(images.depth),
         "depth_mm": encode_png16(depth_to_mm(images.depth)),
@@ -229,6 +243,7 @@ def render_frames(
     tick: Tick | None = None,
 ) -> dict[str, float]:
     """Render and write frames in this process: render here, encode and write on two threads."""
+    from synth.render.heads import HeadObserver
     from synth.render.ids import id_tables, semantic_lookup
     from synth.render.renderer import FrameRenderer
 
@@ -236,7 +251,7 @@ def render_frames(
     renderer = FrameRenderer(
         scene.record, scene.geometry, scene.textures, intrinsics, semantic_lookup(instances), scene.bodies
     )
-    write_s = _render_and_write(renderer, poses, out, tick)
+    write_s = _render_and_write(renderer, poses, out, tick, HeadObserver(scene.record, intrinsics))
     return {
         "render_s": renderer.render_seconds,
         "faces_s": renderer.face_seconds,
@@ -244,14 +259,20 @@ def render_frames(
     }
 
 
-def _render_and_write(renderer: FrameRenderer, poses: list[tuple[int, np.ndarray]], out: Path, tick) -> float:
+def _render_and_write(
+    renderer: FrameRenderer,
+    poses: list[tuple[int, np.ndarray]],
+    out: Path,
+    tick,
+    heads: HeadObserver | None = None,
+) -> float:
     """The frame loop; a bounded queue of frames waits for the writers. Returns writer seconds."""
     queued: deque[Future[float]] = deque()
     write_s = 0.0
     with ThreadPoolExecutor(ENCODE_THREADS, thread_name_prefix="encode") as pool:
         for frame, matrix in poses:
             images = renderer.render_frame(frame, matrix)
-            queued.append(pool.submit(write_frame, out, frame, images))
+            queued.append(pool.submit(write_frame, out, frame, images, heads, matrix))
             while len(queued) > MAX_QUEUED or (queued and queued[0].done()):
                 write_s += queued.popleft().result()
                 if tick:
@@ -408,6 +429,10 @@ def manifest_files(out: Path, record: SceneRecord, frames: int, formats: list[st
                       count=frames)
             for k, (kind, meaning, units, conv) in _FRAME_ENTRIES.items()
         ),
+        FileEntry(path=HEADS, kind="heads", meaning="HeadObservationsFile: oracle head observations of "
+                  "the people whose head is in view (centre, rotation, head box, visible fraction)",
+                  units="metres, pixels", convention="camera frame, OpenCV axes; head frame: x right, "
+                  "y down, z = gaze", count=frames),
         FileEntry(path=INSTANCES, kind="ids", meaning="per instance id: entity id, class name, semantic "
                   "class, semantic index, kind (object/human)"),
         FileEntry(path=SEMANTIC_CLASSES, kind="ids", meaning="index, name and display colour of each "

@@ -15,6 +15,7 @@ import numpy as np
 from s3dsg.camera import CameraIntrinsics, CameraPose, Trajectory
 from s3dsg.dataset import (
     FRAME_FILES,
+    HEADS,
     INSTANCE_CLOUD,
     INSTANCES,
     INTRINSICS,
@@ -31,6 +32,7 @@ from s3dsg.dataset import (
     SemanticClass,
     SemanticClasses,
     frame_path,
+    heads_path,
 )
 from s3dsg.entities import HumanState
 from s3dsg.geometry import Box3D
@@ -41,6 +43,7 @@ from s3dsg.relations import Relation
 from s3dsg.scene import Room, SceneObject, ScenePerson, SceneRecord
 from synth.exports.common import encode_exr, encode_png, json_text
 from synth.render.encode import encode_jpeg
+from synth.render.heads import HeadObserver
 
 SCENE_ID = "fixture_room"
 SEED = 7
@@ -87,8 +90,11 @@ def make_dataset(root: Path, frames: int = 4, width: int = 64, height: int = 48)
     write_model(root / TRAJECTORY, trajectory)
     write_model(root / INSTANCES, _instance_table())
     write_model(root / SEMANTIC_CLASSES, _semantic_classes())
+    heads = HeadObserver(record, intrinsics)  # the person's head is its still state (no track)
     for k, pose in enumerate(poses):
-        _write_frame(root, k, _render(intrinsics, pose))
+        image = _render(intrinsics, pose)
+        _write_frame(root, k, image)
+        write_model(heads_path(root, k), heads.observe(k, pose, image["instance"], image["depth"]))
     clouds = _write_point_clouds(root)
     write_model(root / MANIFEST, _manifest(frames, width, height, clouds))
     return root
@@ -300,6 +306,7 @@ def _manifest(frames: int, width: int, height: int, clouds: list[str]) -> Datase
             path=INSTANCE_CLOUD, kind="ply", meaning="entity point clouds", units="m", count=len(clouds)
         ),
         *[FileEntry(path=p, kind=k, meaning=f"{k} per frame", count=frames) for k, p in FRAME_FILES.items()],
+        FileEntry(path=HEADS, kind="heads", meaning="oracle head observations", count=frames),
     ]
     return DatasetManifest(
         scene_id=SCENE_ID, seed=SEED, frames=frames, width=width, height=height, files=files
