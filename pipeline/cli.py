@@ -6,10 +6,19 @@ from pathlib import Path
 
 import click
 
+from pipeline.evaluation.cli import evaluate
+from pipeline.navigation.cli import navigate
+from pipeline.run_cli import run
+
 
 @click.group(no_args_is_help=True)
 def app() -> None:
     """Run ReaSoN on generated data: graph serialisation for LLM prompts."""
+
+
+app.add_command(evaluate)
+app.add_command(navigate)
+app.add_command(run)
 
 
 @app.command("serialize")

@@ -1,0 +1,101 @@
+"""What a path does to the people around it: length, social cost met, distance to each
+interaction segment and whether it cuts through one.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from pipeline.navigation.social_cost import InteractionSegment, SocialCostField, point_segment_distance
+
+
+class SegmentMetrics(BaseModel):
+    """The path against one interaction segment."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    subject: str
+    object: str
+    frame: str
+    min_distance: float
+    crosses: bool
+
+
+class PathMetrics(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    length: float
+    social_cost: float
+    peak_social_cost: float
+    crosses_any_segment: bool
+    segments: list[SegmentMetrics]
+
+
+def path_length(points: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
+
+
+def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z of (a - o) x (b - o), vectorised over rows of o, a (b may broadcast)."""
+    return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (
+        b[..., 0] - o[..., 0]
+    )
+
+
+def crosses(points: np.ndarray, a: np.ndarray, b: np.ndarray, eps: float = 1e-12) -> bool:
+    """Whether the polyline `points` properly crosses segment a-b (touching an end counts)."""
+    p, q = points[:-1], points[1:]
+    d1, d2 = _cross(p, q, a[None]), _cross(p, q, b[None])
+    d3, d4 = (
+        _cross(np.broadcast_to(a, p.shape), np.broadcast_to(b, p.shape), p),
+        _cross(np.broadcast_to(a, p.shape), np.broadcast_to(b, p.shape), q),
+    )
+    proper = (d1 * d2 <= eps) & (d3 * d4 <= eps)
+    # Collinear pieces pass the sign test without meeting: require overlapping boxes too.
+    lo, hi = np.minimum(p, q), np.maximum(p, q)
+    boxes = np.all((np.minimum(a, b) <= hi + 1e-9) & (np.maximum(a, b) >= lo - 1e-9), axis=1)
+    return bool((proper & boxes).any())
+
+
+def polyline_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Least distance (m) between the polyline and segment a-b: 0 where they meet."""
+    if crosses(points, a, b):
+        return 0.0
+    # Two non-crossing segments are closest at an end point of one of them.
+    best = float(point_segment_distance(points, a, b).min())
+    for p, q in itertools.pairwise(points):
+        best = min(best, float(point_segment_distance(np.stack([a, b]), p, q).min()))
+    return best
+
+
+def path_metrics(points: np.ndarray, field: SocialCostField, step: float) -> PathMetrics:
+    """Metrics of a polyline (K, 2); the social cost is the integral of C along it (cost x m)."""
+    points = np.asarray(points, float)
+    social = sum(field.integral(p, q, step) for p, q in itertools.pairwise(points))
+    dense = [points[:1]]
+    for p, q in itertools.pairwise(points):
+        n = max(int(np.ceil(float(np.hypot(*(q - p))) / step)), 1)
+        dense.append(p + (np.arange(1, n + 1) / n)[:, None] * (q - p))
+    peak = float(field.cost(np.concatenate(dense)).max()) if field.segments else 0.0
+    rows = [_segment_metrics(points, s) for s in field.segments]
+    return PathMetrics(
+        length=path_length(points),
+        social_cost=float(social),
+        peak_social_cost=peak,
+        crosses_any_segment=any(r.crosses for r in rows),
+        segments=rows,
+    )
+
+
+def _segment_metrics(points: np.ndarray, segment: InteractionSegment) -> SegmentMetrics:
+    a, b = np.asarray(segment.a, float), np.asarray(segment.b, float)
+    return SegmentMetrics(
+        subject=segment.subject,
+        object=segment.object,
+        frame=segment.frame,
+        min_distance=polyline_segment_distance(points, a, b),
+        crosses=crosses(points, a, b),
+    )

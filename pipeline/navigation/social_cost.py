@@ -1,0 +1,223 @@
+"""The social cost field of the paper's downstream task, from a graph's activity edges.
+
+For each interaction segment L (person to person, or person to the object they attend to)
+the paper defines `C(p) = C_rel * (1 - d(p, L) / R)` where `d(p, L) < R`, else 0, with
+`C_rel` and `R` set by the relationship's frame. Several segments combine by maximum: the
+cost at a point is that of the strongest interaction there, so one conversation costs the
+same whether the graph holds one edge for it (SPEAK) or four (SPEAK and LISTEN both ways),
+and a crowd's overlap never rises above the highest C_rel in the table, which keeps the
+planner's weight meaningful. (A sum would make the cost count edges, not interactions.)
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from s3dsg.errors import InputError
+from s3dsg.graph import SocialSceneGraph
+from s3dsg.io import describe_validation_error
+from s3dsg.schema import Versioned
+
+
+class FrameCost(BaseModel):
+    """The cost one frame's interaction segment spreads: its peak and its reach."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    c_rel: float = Field(ge=0, description="cost on the segment itself (C_rel); 0 turns the frame off")
+    radius: float = Field(gt=0, le=10, description="radius of influence R (m)")
+
+
+# The default table (docs/pipeline.md explains it). Conversation and play between people
+# matter most; attending to a screen or an appliance less; acts on what is in hand least,
+# since their segment is short. Frames not here (SIT, STAND, LIE, REST, SLEEP, WAIT, ...)
+# are a body's support or a state, not an interaction space: they add no segment.
+DEFAULT_FRAME_COSTS: dict[str, FrameCost] = {
+    "SPEAK": FrameCost(c_rel=1.0, radius=1.2),
+    "LISTEN": FrameCost(c_rel=1.0, radius=1.2),
+    "INTERACT": FrameCost(c_rel=1.0, radius=1.0),
+    "PLAY_SPORT/GAME": FrameCost(c_rel=0.9, radius=1.0),
+    "DANCE": FrameCost(c_rel=0.9, radius=1.0),
+    "COMMUNICATE_CONTACT": FrameCost(c_rel=0.6, radius=0.8),
+    "SEE": FrameCost(c_rel=0.7, radius=0.8),
+    "WATCH_LOOK-OUT": FrameCost(c_rel=0.5, radius=0.6),
+    "COOK": FrameCost(c_rel=0.6, radius=0.8),
+    "READ": FrameCost(c_rel=0.5, radius=0.6),
+    "USE": FrameCost(c_rel=0.5, radius=0.6),
+    "WORK": FrameCost(c_rel=0.5, radius=0.6),
+    "STUDY": FrameCost(c_rel=0.5, radius=0.6),
+    "WRITE": FrameCost(c_rel=0.5, radius=0.6),
+    "WASH_CLEAN": FrameCost(c_rel=0.4, radius=0.6),
+    "EAT_BITE": FrameCost(c_rel=0.3, radius=0.5),
+    "DRINK": FrameCost(c_rel=0.3, radius=0.5),
+    "TOUCH": FrameCost(c_rel=0.3, radius=0.5),
+    "CARRY_TRANSPORT": FrameCost(c_rel=0.2, radius=0.4),
+}
+
+
+class SocialCostConfig(Versioned):
+    """Per-frame C_rel and R. `frames` is laid over the default table unless `replace_defaults`."""
+
+    frames: dict[str, FrameCost] = Field(
+        default_factory=dict, description="frame name -> cost; laid over DEFAULT_FRAME_COSTS"
+    )
+    replace_defaults: bool = Field(default=False, description="use only `frames`, not the default table")
+
+    def table(self) -> dict[str, FrameCost]:
+        """The effective table: defaults (unless replaced) with `frames` laid over them."""
+        base = {} if self.replace_defaults else dict(DEFAULT_FRAME_COSTS)
+        return {**base, **self.frames}
+
+
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """A TOML (.toml) or YAML (.yaml, .yml) file as a dict; errors name the file."""
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such config file")
+    text = path.read_text(encoding="utf-8")
+    try:
+        if path.suffix == ".toml":
+            data = tomllib.loads(text)
+        elif path.suffix in (".yaml", ".yml"):
+            data = yaml.safe_load(text) or {}
+        else:
+            raise InputError(f"{path}: config must be .toml, .yaml or .yml")
+    except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
+        raise InputError(
+            f"{path}: malformed {path.suffix[1:].upper()}: {' '.join(str(exc).split())}"
+        ) from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: config must be a table of settings, not {type(data).__name__}")
+    return data
+
+
+def load_social_cost_config(path: str | Path) -> SocialCostConfig:
+    """A SocialCostConfig from TOML or YAML; a bad file raises InputError naming the field."""
+    try:
+        return SocialCostConfig.model_validate(read_config_file(path))
+    except ValidationError as exc:
+        raise InputError(f"{path}: invalid social cost config: {describe_validation_error(exc)}") from None
+
+
+@dataclass(frozen=True)
+class InteractionSegment:
+    """L_ij in the floor plane: from the subject's head to the other's head or the object's centre."""
+
+    subject: str
+    object: str
+    frame: str
+    a: tuple[float, float]
+    b: tuple[float, float]
+    c_rel: float
+    radius: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "subject": self.subject,
+            "object": self.object,
+            "frame": self.frame,
+            "a": list(self.a),
+            "b": list(self.b),
+            "c_rel": self.c_rel,
+            "radius": self.radius,
+        }
+
+
+def _anchor_xy(graph: SocialSceneGraph, node_id: str) -> tuple[float, float]:
+    """A person's head, else the node's centre, projected to the floor plane."""
+    node = graph.node(node_id)
+    point = node.state.head_position if node.kind == "human" else node.center
+    return (float(point[0]), float(point[1]))
+
+
+def interaction_segments(
+    graph: SocialSceneGraph, config: SocialCostConfig | None = None
+) -> list[InteractionSegment]:
+    """One segment per pair of nodes and frame in the table with C_rel > 0, in a fixed order.
+
+    Both directions of a person-to-person frame (A SPEAK B, B LISTEN A) give the same
+    segment twice; the pair keeps its strongest entry, since the field combines by maximum
+    and a duplicate would change nothing but the plot.
+    """
+    table = (config or SocialCostConfig()).table()
+    best: dict[tuple[str, str], InteractionSegment] = {}
+    for edge in graph.activity_edges:
+        cost = table.get(edge.frame)
+        if cost is None or cost.c_rel <= 0 or edge.subject == edge.object:
+            continue
+        pair = tuple(sorted((edge.subject, edge.object)))
+        segment = InteractionSegment(
+            subject=edge.subject,
+            object=edge.object,
+            frame=edge.frame,
+            a=_anchor_xy(graph, edge.subject),
+            b=_anchor_xy(graph, edge.object),
+            c_rel=cost.c_rel,
+            radius=cost.radius,
+        )
+        held = best.get(pair)
+        if held is None or (segment.c_rel, segment.radius) > (held.c_rel, held.radius):
+            best[pair] = segment
+    return [best[pair] for pair in sorted(best)]
+
+
+def point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (m) from each of `points` (N, 2) to the segment a-b (a point when a == b)."""
+    ab = b - a
+    denom = float(ab @ ab)
+    t = np.zeros(len(points)) if denom < 1e-18 else np.clip(((points - a) @ ab) / denom, 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+
+
+class SocialCostField:
+    """C(p) = max over segments of C_rel * (1 - d(p, L) / R) where d < R, else 0."""
+
+    def __init__(self, segments: list[InteractionSegment]) -> None:
+        self.segments = list(segments)
+        self._a = np.array([s.a for s in segments], float).reshape(-1, 2)
+        self._b = np.array([s.b for s in segments], float).reshape(-1, 2)
+        self._c = np.array([s.c_rel for s in segments], float)
+        self._r = np.array([s.radius for s in segments], float)
+        # A segment's bounding box grown by R: points outside all of them cost nothing.
+        self._lo = np.minimum(self._a, self._b) - self._r[:, None]
+        self._hi = np.maximum(self._a, self._b) + self._r[:, None]
+
+    @classmethod
+    def of(cls, graph: SocialSceneGraph, config: SocialCostConfig | None = None) -> SocialCostField:
+        return cls(interaction_segments(graph, config))
+
+    @property
+    def peak(self) -> float:
+        """The largest C_rel of any segment (0 with none)."""
+        return float(self._c.max()) if len(self._c) else 0.0
+
+    def cost(self, points: np.ndarray) -> np.ndarray:
+        """C at each of `points` (N, 2), vectorised."""
+        points = np.asarray(points, float).reshape(-1, 2)
+        out = np.zeros(len(points))
+        for k in range(len(self._c)):
+            near = np.all((points >= self._lo[k]) & (points <= self._hi[k]), axis=1)
+            if not near.any():
+                continue
+            d = point_segment_distance(points[near], self._a[k], self._b[k])
+            c = np.where(d < self._r[k], self._c[k] * (1.0 - d / self._r[k]), 0.0)
+            out[near] = np.maximum(out[near], c)
+        return out
+
+    def integral(self, a: np.ndarray, b: np.ndarray, step: float) -> float:
+        """The line integral of C along a-b (m x cost), midpoint rule with steps at most `step`."""
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        length = float(np.hypot(*(b - a)))
+        if length == 0.0 or not len(self._c):
+            return 0.0
+        n = max(int(np.ceil(length / step)), 1)
+        t = (np.arange(n) + 0.5) / n
+        return float(self.cost(a + t[:, None] * (b - a)).sum() * length / n)

@@ -1,0 +1,318 @@
+"""Socially aware navigation (pipeline/navigation): occupancy, the social cost field, OMPL
+planning of the shortest and the social path, metrics, the plot and `s3dsg pipeline navigate`.
+
+The hand-made room: 8 m x 6 m, walls round it; two people talk across the straight line from
+start (1, 3) to goal (7, 3), standing at (4, 1.9) and (4, 4.1) with 1.2 m between their bodies.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from pipeline.navigation import (
+    DEFAULT_FRAME_COSTS,
+    NavigationConfig,
+    OccupancyConfig,
+    PlannerConfig,
+    SocialCostField,
+    from_graph,
+    from_points,
+    from_scene,
+    interaction_segments,
+    load_navigation_config,
+    load_social_cost_config,
+    plan_path,
+    plan_social_paths,
+)
+from pipeline.navigation.metrics import crosses, polyline_segment_distance
+from s3dsg.cli import run
+from s3dsg.entities import HumanNode, HumanState, ObjectNode
+from s3dsg.errors import InputError
+from s3dsg.geometry import Box3D
+from s3dsg.graph import SocialSceneGraph
+from s3dsg.ply import CLOUD_DTYPE, encode_ply
+from s3dsg.relations import Relation
+from s3dsg.scene import Opening, Room, SceneObject, SceneRecord
+
+START, GOAL = (1.0, 3.0), (7.0, 3.0)
+A, B = (4.0, 1.9), (4.0, 4.1)  # the two talkers' heads (x, y)
+FAST = PlannerConfig(seed=7, max_batches=8, samples_per_batch=120, time_limit=20.0)
+
+
+def person(pid: str, iid: int, xy: tuple[float, float], facing: tuple[float, float]) -> HumanNode:
+    return HumanNode(
+        id=pid,
+        instance_id=iid,
+        box=Box3D(center=(xy[0], xy[1], 0.85), extent=(0.4, 0.4, 1.7)),
+        state=HumanState(
+            posture="standing", head_position=(xy[0], xy[1], 1.6), gaze_direction=(*facing, 0.0)
+        ),
+    )
+
+
+def room_graph(extra_edges: tuple[Relation, ...] = ()) -> SocialSceneGraph:
+    tv = ObjectNode(
+        id="tv_0",
+        instance_id=3,
+        class_name="tv",
+        semantic_class="tv",
+        box=Box3D(center=(7.7, 0.6, 1.0), extent=(0.1, 0.8, 0.5)),
+    )
+    return SocialSceneGraph(
+        scene_id="talk_room",
+        objects=[tv],
+        humans=[person("person_0", 1, A, (0.0, 1.0)), person("person_1", 2, B, (0.0, -1.0))],
+        activity_edges=[
+            Relation(subject="person_0", frame="SPEAK", object="person_1", kind="local"),
+            Relation(subject="person_1", frame="LISTEN", object="person_0", kind="local"),
+            Relation(subject="person_0", frame="STAND", object="person_1", kind="local"),  # no segment
+            *extra_edges,
+        ],
+    )
+
+
+def room_points() -> np.ndarray:
+    """A map's clouds: the floor every 3 cm, walls round the room, the two bodies."""
+    xs, ys = np.meshgrid(np.arange(0.0, 8.0, 0.03), np.arange(0.0, 6.0, 0.03), indexing="ij")
+    floor = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1)
+    edge = (xs < 0.1) | (xs > 7.9) | (ys < 0.1) | (ys > 5.9)
+    walls = np.stack([xs[edge], ys[edge], np.full(edge.sum(), 1.0)], axis=1)
+    bodies = []
+    for cx, cy in (A, B):
+        t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+        for z in (0.3, 0.9):
+            bodies.append(np.stack([cx + 0.2 * np.cos(t), cy + 0.2 * np.sin(t), np.full(40, z)], axis=1))
+    return np.concatenate([floor, walls, *bodies])
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return from_points(room_points(), OccupancyConfig(resolution=0.05, robot_radius=0.25))
+
+
+@pytest.fixture(scope="module")
+def result(grid):
+    return plan_social_paths(room_graph(), grid, START, GOAL, NavigationConfig(planner=FAST))
+
+
+# -- the cost field -----------------------------------------------------------------------
+
+
+def test_cost_field_matches_the_formula_at_chosen_points():
+    segments = interaction_segments(room_graph())
+    assert [(s.subject, s.object, s.frame) for s in segments] == [("person_0", "person_1", "SPEAK")]
+    c_rel, r = DEFAULT_FRAME_COSTS["SPEAK"].c_rel, DEFAULT_FRAME_COSTS["SPEAK"].radius
+    field = SocialCostField(segments)
+    points = np.array(
+        [(4.0, 3.0), (4.3, 3.0), (4.0, 4.1 + 0.6), (4.0 + r, 3.0), (4.0 + r + 0.01, 3.0), (6.0, 3.0)]
+    )
+    # distances to the segment x = 4, y in [1.9, 4.1]: 0, 0.3, 0.6 past the end, R, beyond R, 2
+    d = np.array([0.0, 0.3, 0.6, r, r + 0.01, 2.0])
+    expected = np.where(d < r, c_rel * (1 - d / r), 0.0)
+    assert np.allclose(field.cost(points), expected)
+    assert field.cost(points)[0] == pytest.approx(c_rel) and field.cost(points)[3] == 0.0
+
+
+def test_segments_combine_by_maximum_and_person_to_object_uses_the_centre():
+    see = Relation(subject="person_0", frame="SEE", object="tv_0", kind="remote")
+    field = SocialCostField.of(room_graph((see,)))
+    tv_seg = next(s for s in field.segments if s.object == "tv_0")
+    assert tv_seg.a == A and tv_seg.b == (7.7, 0.6)
+    # A point near both segments: the larger of the two values, not their sum.
+    p = np.array([[4.1, 2.0]])
+    each = [SocialCostField([s]).cost(p)[0] for s in field.segments]
+    assert min(each) > 0 and field.cost(p)[0] == pytest.approx(max(each))
+
+
+def test_the_table_is_overridden_from_toml_and_yaml(tmp_path):
+    (tmp_path / "c.toml").write_text("[frames.SPEAK]\nc_rel = 2.5\nradius = 0.5\n")
+    (tmp_path / "c.yaml").write_text("replace_defaults: true\nframes:\n  SEE: {c_rel: 0.2, radius: 1.0}\n")
+    toml_cfg, yaml_cfg = (
+        load_social_cost_config(tmp_path / "c.toml"),
+        load_social_cost_config(tmp_path / "c.yaml"),
+    )
+    assert (
+        toml_cfg.table()["SPEAK"].c_rel == 2.5 and toml_cfg.table()["LISTEN"] == DEFAULT_FRAME_COSTS["LISTEN"]
+    )
+    assert set(yaml_cfg.table()) == {"SEE"}
+    # LISTEN keeps its default (1.0, 1.2) and the pair keeps its strongest entry
+    seg = interaction_segments(room_graph(), toml_cfg)[0]
+    assert (seg.frame, seg.c_rel) == ("SPEAK", 2.5)
+    (tmp_path / "bad.toml").write_text("[frames.SPEAK]\nc_rel = -1\nradius = 1\n")
+    with pytest.raises(InputError, match=r"bad.toml: invalid social cost config: frames.SPEAK.c_rel"):
+        load_social_cost_config(tmp_path / "bad.toml")
+    (tmp_path / "nav.toml").write_text("[planner]\nseed = 3\n[social.frames.SPEAK]\nc_rel = 0\nradius = 1\n")
+    nav = load_navigation_config(tmp_path / "nav.toml")
+    assert nav.planner.seed == 3 and nav.occupancy.resolution == 0.05
+    # SPEAK off, LISTEN still on: the pair's segment comes from LISTEN
+    assert [s.frame for s in interaction_segments(room_graph(), nav.social)] == ["LISTEN"]
+
+
+# -- occupancy ----------------------------------------------------------------------------
+
+
+def test_occupancy_from_points_blocks_walls_people_and_unknown(grid):
+    free = grid.free(np.array([START, GOAL, (4.0, 3.0), (0.05, 3.0), (4.0, 1.9), (9.0, 3.0), (4.0, 2.3)]))
+    # free floor; the wall; a body; off the map; within the robot radius of a body
+    assert free.tolist() == [True, True, True, False, False, False, False]
+    assert grid.why_not_free((0.05, 3.0)) == "is in an obstacle or unknown space"
+    assert "outside the map" in grid.why_not_free((20.0, 3.0))
+    # a floor with a hole never seen stays blocked
+    pts = room_points()
+    hole = (np.abs(pts[:, 0] - 2.0) < 0.5) & (np.abs(pts[:, 1] - 3.0) < 0.5)
+    assert not from_points(pts[~hole]).free(np.array([(2.0, 3.0)]))[0]
+
+
+def test_occupancy_from_a_scene_opens_doors_and_blocks_furniture():
+    def wall(wid, center, extent):
+        return SceneObject(
+            id=wid, instance_id=10 + len(wid), class_name="wall", semantic_class="wall", asset_id="wall",
+            category="structure", size=extent, box=Box3D(center=center, extent=extent),
+        )  # fmt: skip
+
+    box = Box3D(center=(1.5, 1.5, 0.375), extent=(1.0, 1.0, 0.75))
+    table = SceneObject(
+        id="table_0", instance_id=30, class_name="table", semantic_class="table", asset_id="table",
+        category="furniture", size=(1.0, 1.0, 0.75), box=box,
+    )  # fmt: skip
+    record = SceneRecord(
+        scene_id="two_rooms",
+        seed=0,
+        config={},
+        rooms=[
+            Room(id="a", type="living_room", lower=(0, 0), upper=(4, 3), ceiling_height=2.6),
+            Room(id="b", type="kitchen", lower=(4, 0), upper=(8, 3), ceiling_height=2.6),
+        ],
+        openings=[
+            Opening(
+                id="door_0",
+                kind="door",
+                rooms=["a", "b"],
+                center=(4, 1.5, 1.05),
+                width=0.9,
+                height=2.1,
+                normal=(1, 0, 0),
+            ),
+        ],
+        objects=[
+            wall("wall_mid", (4, 1.5, 1.3), (0.12, 3.0, 2.6)),
+            wall("wall_s", (4, 0, 1.3), (8.0, 0.12, 2.6)),
+            table,
+        ],
+    )
+    grid = from_scene(record, OccupancyConfig(robot_radius=0.2))
+    free = grid.free(np.array([(4.0, 1.5), (4.0, 2.6), (1.5, 1.5), (3.0, 2.5), (6.0, 1.5), (4.0, 3.5)]))
+    # the door; the wall beside it; the table; open floor in each room; outside every room
+    assert free.tolist() == [True, False, False, True, True, False]
+    path = plan_path(grid, (2.5, 2.5), (6.0, 1.5), FAST)
+    assert path.waypoints[0].tolist() == [2.5, 2.5] and crosses(
+        path.waypoints, np.array([4, 1.2]), np.array([4, 1.8])
+    )
+
+
+def test_occupancy_from_a_run_folder_reads_node_clouds(tmp_path):
+    pts = room_points()
+    cloud = np.zeros(len(pts), CLOUD_DTYPE)
+    cloud["x"], cloud["y"], cloud["z"] = pts.T
+    (tmp_path / "clouds").mkdir()
+    (tmp_path / "clouds" / "map.ply").write_bytes(encode_ply(cloud))
+    graph = room_graph()
+    graph.objects[0].point_cloud = "clouds/map.ply"
+    grid = from_graph(graph, tmp_path)
+    assert grid.free(np.array([START]))[0] and not grid.free(np.array([(0.05, 3.0)]))[0]
+    graph.objects[0].point_cloud = "clouds/missing.ply"
+    with pytest.raises(InputError, match=r"missing\.ply: point cloud of node tv_0 not found"):
+        from_graph(graph, tmp_path)
+
+
+# -- planning -----------------------------------------------------------------------------
+
+
+def test_shortest_crosses_the_conversation_and_the_social_path_does_not(result):
+    short, social = result.shortest, result.social
+    assert short.metrics.crosses_any_segment and short.metrics.segments[0].min_distance == 0.0
+    assert not social.metrics.crosses_any_segment and social.metrics.segments[0].min_distance > 0.5
+    assert social.metrics.length > short.metrics.length
+    assert social.metrics.social_cost < short.metrics.social_cost
+    assert short.metrics.length == pytest.approx(6.0, abs=0.05)  # the straight line is free
+    assert result.comparison.social_cost_avoided > 0 and result.comparison.extra_length > 0
+    for path in (short, social):
+        assert path.waypoints[0] == START and path.waypoints[-1] == GOAL
+        assert path.timing.first_solution_s <= path.timing.reported_s
+        steps = np.linalg.norm(np.diff(np.asarray(path.interpolated), axis=0), axis=1)
+        assert steps.max() <= FAST.interpolate + 1e-9
+
+
+def test_paths_stay_clear_of_obstacles(result, grid):
+    for path in (result.shortest, result.social):
+        dense = np.asarray(path.interpolated)
+        fine = np.concatenate([np.linspace(p, q, 10) for p, q in itertools.pairwise(dense)])
+        assert grid.free(fine).all()
+
+
+def test_the_same_seed_gives_the_same_path(grid, result):
+    again = plan_social_paths(room_graph(), grid, START, GOAL, NavigationConfig(planner=FAST))
+    assert again.social.waypoints == result.social.waypoints
+    assert again.shortest.waypoints == result.shortest.waypoints
+
+
+def test_start_inside_a_wall_or_off_the_map_is_refused(grid):
+    with pytest.raises(InputError, match=r"start \(0.02, 3\) is in an obstacle"):
+        plan_social_paths(room_graph(), grid, (0.02, 3.0), GOAL, NavigationConfig(planner=FAST))
+    with pytest.raises(InputError, match=r"goal \(30, 3\) is outside the map"):
+        plan_social_paths(room_graph(), grid, START, (30.0, 3.0), NavigationConfig(planner=FAST))
+
+
+def test_an_unreachable_goal_is_refused():
+    pts = room_points()
+    keep = ~((pts[:, 0] > 3.9) & (pts[:, 0] < 4.1))  # no floor seen across x = 4: unknown, blocked
+    grid = from_points(pts[keep])
+    with pytest.raises(InputError, match="not connected"):
+        plan_path(grid, START, GOAL, FAST)
+
+
+def test_polyline_distance_and_crossing():
+    path = np.array([(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)])
+    assert crosses(path, np.array([1.0, -1.0]), np.array([1.0, 1.0]))
+    assert not crosses(path, np.array([3.0, -1.0]), np.array([3.0, 1.0]))
+    assert polyline_segment_distance(path, np.array([3.0, -1.0]), np.array([3.0, 1.0])) == pytest.approx(1.0)
+    point = np.array([0.5, 1.0])  # a zero-length segment: 1 m above the first leg, 1.5 m from the second
+    assert polyline_segment_distance(path, point, point) == pytest.approx(1.0)
+
+
+# -- the command ----------------------------------------------------------------------------
+
+
+def test_cli_writes_json_and_png_and_refuses_a_bad_start(tmp_path, capsys):
+    pts = room_points()
+    cloud = np.zeros(len(pts), CLOUD_DTYPE)
+    cloud["x"], cloud["y"], cloud["z"] = pts.T
+    run_dir = tmp_path / "run"
+    (run_dir / "clouds").mkdir(parents=True)
+    (run_dir / "clouds" / "map.ply").write_bytes(encode_ply(cloud))
+    graph = room_graph()
+    graph.objects[0].point_cloud = "clouds/map.ply"
+    graph.save(run_dir / "graph.json")
+    (tmp_path / "nav.yaml").write_text("planner: {max_batches: 6, samples_per_batch: 100}\n")
+    args = ["pipeline", "navigate", str(run_dir), "--start", "1,3", "--goal", "7,3", "--seed", "5"]
+    assert run([*args, "--config", str(tmp_path / "nav.yaml"), "--time", "20"]) == 0
+    out = run_dir / "navigation"
+    data = json.loads((out / "navigation.json").read_text())
+    assert data["schema_version"] and data["world"] == "z_up_right_handed_m"
+    assert (
+        data["shortest"]["metrics"]["crosses_any_segment"]
+        and not data["social"]["metrics"]["crosses_any_segment"]
+    )
+    assert data["config"]["planner"]["seed"] == 5 and data["config"]["planner"]["max_batches"] == 6
+    assert (out / "navigation.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*.tmp"))
+    capsys.readouterr()
+    assert run(["pipeline", "navigate", str(run_dir), "--start", "0.02,3", "--goal", "7,3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "start (0.02, 3) is in an obstacle or unknown space" in err
+    assert run(["pipeline", "navigate", str(run_dir), "--start", "1;3", "--goal", "7,3"]) == 2
+    assert "is not X,Y" in capsys.readouterr().err
