@@ -1,0 +1,154 @@
+"""The method variants, one function per frame each, as configurations of the same parts.
+
+- `reason`: call 1 (behaviour), call 2 (local + remote), context estimator, call 3 per remote.
+- `reason-wobd`: one call describes and proposes; then context estimator and solver as above.
+- `cgh`: ConceptGraphs with humans: one call per frame over the node pairs co-occurring in it;
+  no context estimator, no solver, and (in `run._write`) no cross-frame consolidation.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from pipeline.config import RunConfig
+from pipeline.reason.consolidate import Observation
+from pipeline.reason.context import visible_entities
+from pipeline.reason.descriptor import (
+    cooccurring_pairs,
+    describe_call,
+    describe_propose_call,
+    ground,
+    propose_call,
+    relate_call,
+)
+from pipeline.reason.perception import FramePerception
+from pipeline.reason.solver import accept, solve_call
+from pipeline.reasoners.base import CallOutcome, Reasoner, ReasonerCall
+
+
+class _Frame:
+    """One frame's bookkeeping: calls made, time spent in the reasoner and outside it."""
+
+    def __init__(self, fp: FramePerception) -> None:
+        from pipeline.run import FrameOutcome
+
+        self.fp = fp
+        self.out = FrameOutcome(fp.frame)
+        self.start = time.perf_counter()
+
+    def call(self, reasoner: Reasoner, call: ReasonerCall) -> CallOutcome:
+        t = time.perf_counter()
+        outcome = reasoner.call(call)
+        self.out.reasoner_s += time.perf_counter() - t
+        o = self.out
+        o.calls += 1
+        o.failed += not outcome.ok
+        o.cached += outcome.cached
+        o.prompt_tokens += outcome.prompt_tokens
+        o.completion_tokens += outcome.completion_tokens
+        o.trace.append({
+            "frame": self.fp.frame, "stage": call.task, "ok": outcome.ok, "error": outcome.error,
+            "latency_s": round(outcome.latency_s, 4), "cached": outcome.cached, "attempts": outcome.attempts,
+            "prompt_tokens": outcome.prompt_tokens, "completion_tokens": outcome.completion_tokens,
+            "variables": {k: v for k, v in call.variables.items() if k not in ("glossary",)},
+            "answer": outcome.value.model_dump() if outcome.value is not None else None,
+        })  # fmt: skip
+        return outcome
+
+    def record(self, stage: str, **fields) -> None:
+        self.out.trace.append({"frame": self.fp.frame, "stage": stage, **fields})
+
+    def done(self, observations: list[Observation]):
+        self.out.observations = observations
+        self.out.pipeline_s = time.perf_counter() - self.start - self.out.reasoner_s + sum(self.fp.seconds.values())
+        return self.out
+
+
+def _descriptions(answer) -> dict[int, object]:
+    return {d.person: d for d in getattr(answer, "people", [])} if answer is not None else {}
+
+
+def _states(fp: FramePerception, descriptions: dict) -> dict[str, str]:
+    return {p.node: descriptions[p.mark].physical_state for p in fp.people if p.mark in descriptions}
+
+
+def reason(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, *, one_call: bool = False):
+    from pipeline.run import frame_context
+
+    f = _Frame(fp)
+    ctx = frame_context(model, fp)
+    if one_call:
+        answer = f.call(reasoner, describe_propose_call(fp, ctx)).value
+        descriptions = _descriptions(answer)
+    else:
+        described = f.call(reasoner, describe_call(fp, ctx)).value
+        descriptions = _descriptions(described)
+        ctx = frame_context(model, fp)
+        ctx.descriptions.update(descriptions)
+        answer = f.call(reasoner, propose_call(fp, ctx, described)).value
+    f.out.descriptions = _states(fp, descriptions)
+    if answer is None:
+        return f.done([])
+    observations, remote, ungrounded = ground(fp, answer)
+    if ungrounded:
+        f.record("ungrounded", items=ungrounded)
+    observations += _solve_remote(f, model, reasoner, fp, config, remote, descriptions)
+    return f.done(observations)
+
+
+def _solve_remote(f: _Frame, model, reasoner, fp, config: RunConfig, remote, descriptions) -> list[Observation]:
+    from pipeline.run import person_cues, solve_context
+
+    if not remote:
+        return []
+    cues = {c.node: c for c in person_cues(model, fp)}
+    from pipeline.reasoners.cues import speaking
+
+    talking = {c.node for c in cues.values() if speaking(c)}
+    glossary = model.glossary
+    out = []
+    seen_cache: dict[str, list] = {}
+    for request in remote:
+        cue = cues[request.person]
+        if cue.head is None:
+            f.record("context", person=cue.node, visible=None, reason="no head observation")
+            continue
+        if cue.node not in seen_cache:
+            others = [e for e in model.entities if e.id != cue.node]
+            seen_cache[cue.node] = visible_entities(cue.head, others, config.context)
+            f.record("context", person=cue.node, visible=[
+                {"entity": v.entity, "class": v.class_name, "visibility": round(v.visibility, 3),
+                 "distance": round(v.distance, 3), "bearing_deg": round(v.bearing_deg, 1)}
+                for v in seen_cache[cue.node] if v.visibility >= config.context.min_visibility
+            ])  # fmt: skip
+        visible = [v for v in seen_cache[cue.node] if v.visibility >= config.context.min_visibility]
+        ctx = solve_context(model, cue, request.phrase, visible, talking)
+        choice = f.call(reasoner, solve_call(ctx, descriptions.get(cue.mark), glossary, config.context.min_visibility))
+        target = accept(choice.value, ctx) if choice.value is not None else None
+        f.record("solve", person=cue.node, phrase=request.phrase, choice=target,
+                 reason=choice.value.reason if choice.value is not None else choice.error)  # fmt: skip
+        if target is not None:
+            out.append(Observation(fp.frame, cue.node, target, choice.value.phrase or request.phrase, "solver"))
+    return out
+
+
+def reason_wobd(model, reasoner, fp, config):
+    return reason(model, reasoner, fp, config, one_call=True)
+
+
+def cgh(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig):
+    from pipeline.run import frame_context
+
+    f = _Frame(fp)
+    ctx = frame_context(model, fp, cooccurring_pairs(fp))
+    answer = f.call(reasoner, relate_call(fp, ctx)).value
+    if answer is None:
+        return f.done([])
+    observations, _, ungrounded = ground(fp, answer, source="relate")
+    if ungrounded:
+        f.record("ungrounded", items=ungrounded)
+    return f.done(observations)
+
+
+METHODS: dict[str, Callable] = {"reason": reason, "reason-wobd": reason_wobd, "cgh": cgh}

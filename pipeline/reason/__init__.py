@@ -1,0 +1,7 @@
+"""ReaSoN's four submodules, one module each, plus the per-frame perception they share.
+
+- `descriptor`: Activity Descriptor (set-of-marks images, calls 1 and 2)
+- `context`: Interaction Context Estimator (head pose, frustum, silhouette occlusion index)
+- `solver`: Activity Solver (call 3 over the partial 3DSG a person can see)
+- `consolidate`: Activity Consolidation (frames, counts, pruning)
+"""

@@ -1,0 +1,169 @@
+"""`s3dsg pipeline run`: ReaSoN (or a baseline) over one dataset, into a run folder.
+
+Two passes. Perception walks every frame: detections, depth and pose give each person and
+object its node (people are fused across frames into their own nodes, objects matched to
+the map), heads are matched to people, faces' motion measured, marker images drawn. Then
+reasoning runs on every frame with at least one person, frames in parallel (`--concurrency`
+calls in flight), each frame's calls in order; consolidation closes the run. The run folder's
+files are listed in docs/pipeline.md.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config import RunConfig
+from pipeline.dataset import RobotDataset
+from pipeline.reason.consolidate import Consolidator, Observation
+from pipeline.reason.observations import FrameContext, PersonCue, SolveContext
+from pipeline.reason.perception import FramePerception
+from pipeline.run_info import RunInfo
+from pipeline.scene_model import SceneModel
+from s3dsg.errors import InputError
+from s3dsg.io import atomic_write_text, write_model
+
+
+@dataclass
+class FrameOutcome:
+    frame: int
+    observations: list[Observation] = field(default_factory=list)
+    trace: list[dict] = field(default_factory=list)
+    reasoner_s: float = 0.0
+    pipeline_s: float = 0.0
+    calls: int = 0
+    failed: int = 0
+    cached: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    descriptions: dict[str, str] = field(default_factory=dict)  # person -> physical state
+
+
+@dataclass
+class RunResult:
+    out: Path
+    info: RunInfo
+    graph_path: Path
+
+
+def run_pipeline(dataset_dir: str | Path, out: str | Path, config: RunConfig, progress: bool = True) -> RunResult:
+    """Run `config.method` on the dataset and write the run folder `out`."""
+    from pipeline.reasoners import make_reasoner
+
+    start = time.perf_counter()
+    out = Path(out)
+    dataset = RobotDataset(dataset_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    cache = Path(config.reasoner.cache_dir) if config.reasoner.cache_dir else out / "cache"
+    reasoner = make_reasoner(config.reasoner.name, config=config.reasoner, cache_dir=cache)
+    try:
+        model = SceneModel.prepare(dataset, config, out, progress)
+        perceptions = model.perceive_all(progress)
+        with_people = [p for p in perceptions if p.people]
+        outcomes = _reason_all(model, reasoner, with_people, config, progress)
+    finally:
+        reasoner.close()
+    return _write(out, dataset, model, config, reasoner, perceptions, outcomes, time.perf_counter() - start)
+
+
+def _reason_all(model: SceneModel, reasoner, frames: list[FramePerception], config: RunConfig, progress: bool):
+    from pipeline.methods import METHODS
+
+    method = METHODS[config.method]
+    with _bar(len(frames), progress, "reasoning") as tick, ThreadPoolExecutor(config.reasoner.concurrency) as pool:
+        futures = [pool.submit(method, model, reasoner, fp, config) for fp in frames]
+        outcomes = []
+        for f in futures:
+            outcomes.append(f.result())
+            tick()
+    return outcomes
+
+
+def _bar(total: int, show: bool, label: str):
+    from contextlib import contextmanager
+
+    @contextmanager
+    def bar():
+        if not show or total == 0:
+            yield lambda: None
+            return
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        with Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                      console=Console(stderr=True)) as p:  # fmt: skip
+            task = p.add_task(label, total=total)
+            yield lambda: p.update(task, advance=1)
+
+    return bar()
+
+
+def _write(out, dataset, model: SceneModel, config: RunConfig, reasoner, perceptions, outcomes, wall_s) -> RunResult:
+    from pipeline.graph_out import build_graph, write_clouds
+
+    consolidator = Consolidator(config.consolidation.tau, config.consolidation.n_min)
+    for o in outcomes:
+        consolidator.add(o.observations)
+    # CGH keeps every frame's relations as they came: no cross-frame consolidation or pruning.
+    edges = consolidator.edges(prune=config.method != "cgh")
+    states: dict[str, Counter] = {}
+    for o in outcomes:
+        for person, state in o.descriptions.items():
+            states.setdefault(person, Counter())[state] += 1
+    graph = build_graph(dataset.scene_id, model, edges, states)
+    write_clouds(out, model)
+    graph_path = graph.save(out / "graph.json")
+    write_model(out / "relationships.json", graph_relationships(graph))
+    trace = [rec for p in perceptions for rec in p.trace()] + [rec for o in outcomes for rec in o.trace]
+    trace.append({"frame": None, "stage": "consolidate", "edges": [e.model_dump() | {"kind": _kind(graph, e)} for e in edges]})
+    atomic_write_text(out / "trace.jsonl", "".join(json.dumps(r, separators=(",", ":"), sort_keys=True) + "\n" for r in trace))
+    if config.markers:
+        _write_markers(out, perceptions)
+    info = RunInfo.build(config, dataset, model, reasoner, perceptions, outcomes, edges, wall_s)
+    write_model(out / "run.json", info)
+    return RunResult(out, info, graph_path)
+
+
+def _kind(graph, edge) -> str:
+    match = next((e for e in graph.activity_edges if e.key == (edge.subject, edge.object, edge.frame)), None)
+    return match.kind if match else "pruned"
+
+
+def graph_relationships(graph):
+    from s3dsg.relations import RelationshipsFile
+
+    return RelationshipsFile(scene_id=graph.scene_id, relationships=list(graph.activity_edges))
+
+
+def _write_markers(out: Path, perceptions: list[FramePerception]) -> None:
+    from s3dsg.io import atomic_write_bytes
+
+    for p in perceptions:
+        if p.people:
+            atomic_write_bytes(out / "markers" / f"{p.frame:06d}_people.jpg", p.image_people)
+            atomic_write_bytes(out / "markers" / f"{p.frame:06d}_all.jpg", p.image_all)
+
+
+def person_cues(model: SceneModel, fp: FramePerception) -> tuple[PersonCue, ...]:
+    return tuple(
+        PersonCue(p.mark, p.node, model.geometry[p.node], p.head, p.mouth_motion) for p in fp.people
+    )
+
+
+def frame_context(model: SceneModel, fp: FramePerception, pairs=()) -> FrameContext:
+    return FrameContext(person_cues(model, fp), tuple(fp.marks), tuple(pairs))
+
+
+def solve_context(model: SceneModel, cue: PersonCue, phrase: str, visible, speaking) -> SolveContext:
+    return SolveContext(cue, phrase, tuple(visible), model.centres, frozenset(speaking))
+
+
+def np_round(values, decimals: int = 3) -> list[float]:
+    return [round(float(v), decimals) for v in np.asarray(values).ravel()]

@@ -1,0 +1,226 @@
+"""What the run knows about a scene: its object map, its reconstructed people, and what each
+frame shows (pass 1, perception). Built only from the robot's inputs."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config import RunConfig
+from pipeline.dataset import RobotDataset
+from pipeline.reason.context import SceneEntity, estimate_head_pose
+from pipeline.reason.observations import Contact, PersonGeometry
+from pipeline.reason.perception import FramePerception, Mark, PersonInFrame, match_heads, mouth_motion
+
+RENDER_VOXEL = 0.05  # clouds are thinned to this for the people's views (SOI changes little)
+CONTACT_M = 0.06  # a body point this near a map node's point touches it
+OBJECT_STRIDE = 4  # pixel stride when grounding a detection in the map
+
+
+@dataclass
+class SceneModel:
+    dataset: RobotDataset
+    config: RunConfig
+    detector: object
+    heads: object
+    map_path: Path
+    object_map: object
+    index: object
+    tracker: object
+    entities: list[SceneEntity] = field(default_factory=list)  # map nodes, then people
+    geometry: dict[str, PersonGeometry] = field(default_factory=dict)
+    centres: dict[str, np.ndarray] = field(default_factory=dict)
+    people: list = field(default_factory=list)
+    head_tracks: dict[str, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
+    map_seconds: float = 0.0
+
+    @classmethod
+    def prepare(cls, dataset: RobotDataset, config: RunConfig, out: Path, progress: bool) -> SceneModel:
+        from pipeline.detections import make_detector
+        from pipeline.heads import make_head_source
+        from pipeline.mapping.fuse import MapIndex, build_map
+        from pipeline.mapping.objectmap import ObjectMap
+        from pipeline.people import PeopleTracker
+        from s3dsg.errors import InputError
+
+        det_opts = {"detections_dir": config.detections_dir} if config.detections == "conceptgraphs" else {}
+        detector = make_detector(config.detections, dataset, **det_opts)
+        if config.heads == "file":
+            if not config.heads_dir:
+                raise InputError("--heads file needs --heads-dir (a folder of %06d.json head files)")
+            heads = make_head_source("file", dataset, heads_dir=config.heads_dir)
+        else:
+            heads = make_head_source(config.heads, dataset, noise_deg=config.head_noise_deg, seed=config.seed)
+        start = time.perf_counter()
+        if config.map_path:
+            map_path = Path(config.map_path)
+            object_map = ObjectMap.load(map_path)
+            if object_map.scene_id != dataset.scene_id:
+                raise InputError(
+                    f"{map_path}: a map of scene {object_map.scene_id!r}, not of {dataset.scene_id!r}"
+                )
+        else:
+            map_path = out / "map" / "map.json"
+            object_map = build_map(dataset, detector, map_path, progress=progress)
+        model = cls(dataset, config, detector, heads, map_path, object_map, MapIndex(object_map, map_path),
+                    PeopleTracker())  # fmt: skip
+        model.map_seconds = time.perf_counter() - start
+        return model
+
+    # -- pass 1 ---------------------------------------------------------------------------
+    def perceive_all(self, progress: bool) -> list[FramePerception]:
+        from pipeline.run import _bar
+
+        frames = self.dataset.frames[:: self.config.frame_stride]
+        out: list[FramePerception] = []
+        prev: tuple[int, np.ndarray] | None = None  # (frame, rgb) of the last frame read
+        with _bar(len(frames), progress, "perception") as tick:
+            for frame in frames:
+                fp, rgb = self.perceive(frame, prev)
+                out.append(fp)
+                prev = (frame, rgb) if rgb is not None else None
+                tick()
+        self._finish_people(out)
+        return out
+
+    def perceive(self, frame: int, prev) -> tuple[FramePerception, np.ndarray | None]:
+        from pipeline.geometry import backproject
+
+        t0 = time.perf_counter()
+        ds, k = self.dataset, self.dataset.intrinsics
+        pose = ds.poses[frame]
+        detections = self.detector.detect(frame)
+        people_dets = [d for d in detections if d.is_person]
+        t_detect = time.perf_counter()
+        if not people_dets:
+            return FramePerception(frame, [], [], seconds={"detect_s": t_detect - t0}), None
+        depth = ds.depth(frame)
+        rgb = ds.rgb(frame)
+        ids = self.tracker.observe(frame, people_dets, depth, k, pose)
+        marks: list[Mark] = []
+        masks: list[np.ndarray] = []
+        people: list[PersonInFrame] = []
+        ungrounded: list[str] = []
+        for det, pid in zip(people_dets, ids, strict=True):
+            if pid is None or any(m.node == pid for m in marks):
+                continue
+            pts = backproject(det.mask, depth, k, pose, OBJECT_STRIDE)
+            centroid = pts.mean(0) if len(pts) else np.zeros(3)
+            marks.append(Mark(len(marks) + 1, pid, "person", True, det.xyxy, centroid))
+            masks.append(det.mask)
+            people.append(PersonInFrame(pid, len(marks)))
+        t_people = time.perf_counter()
+        for det in detections:
+            if det.is_person:
+                continue
+            pts = backproject(det.mask, depth, k, pose, OBJECT_STRIDE)
+            node = self.index.match(pts, det.class_name) if len(pts) else None
+            if node is None or any(m.node == node for m in marks):
+                if node is None:
+                    ungrounded.append(det.class_name)
+                continue
+            marks.append(Mark(len(marks) + 1, node, self._class(node), False, det.xyxy, pts.mean(0)))
+            masks.append(det.mask)
+        t_objects = time.perf_counter()
+        heads = self.heads.heads(frame)
+        person_masks = masks[: len(people)]
+        prev_rgb = prev[1] if prev is not None else None
+        prev_pose = ds.poses[prev[0]] if prev is not None else None
+        for head, which in zip(heads, match_heads(heads, person_masks), strict=True):
+            if which is None or people[which].head is not None:
+                continue
+            person = people[which]
+            person.head = estimate_head_pose(head, depth, k, pose, person_masks[which])
+            person.head_box = head.box
+            if prev_rgb is not None:
+                person.mouth_motion = mouth_motion(rgb, depth, prev_rgb, k, pose, prev_pose, head.box,
+                                                   person_masks[which])  # fmt: skip
+            self.head_tracks.setdefault(person.node, []).append((person.head.position, person.head.gaze))
+        t_heads = time.perf_counter()
+        image_people, image_all = self._marker_images(rgb, marks, masks)
+        t_marks = time.perf_counter()
+        seconds = {"detect_s": t_detect - t0, "people_s": t_people - t_detect, "ground_s": t_objects - t_people,
+                   "heads_s": t_heads - t_objects, "markers_s": t_marks - t_heads}  # fmt: skip
+        return FramePerception(frame, marks, people, image_people, image_all, ungrounded, seconds), rgb
+
+    def _class(self, node: str) -> str:
+        return next(n.class_name for n in self.object_map.nodes if n.id == node)
+
+    @staticmethod
+    def _marker_images(rgb, marks: list[Mark], masks: list[np.ndarray]) -> tuple[bytes, bytes]:
+        from pipeline.reason.markers import draw_marks
+        from synth.render.encode import encode_jpeg
+
+        people = [(m.mark, mask) for m, mask in zip(marks, masks, strict=True) if m.is_person]
+        every = [(m.mark, mask) for m, mask in zip(marks, masks, strict=True)]
+        return encode_jpeg(draw_marks(rgb, people), 90), encode_jpeg(draw_marks(rgb, every), 90)
+
+    # -- after pass 1 ---------------------------------------------------------------------
+    def _finish_people(self, perceptions: list[FramePerception]) -> None:
+        from scipy.spatial import cKDTree
+
+        from pipeline.geometry import voxel_down
+        from pipeline.mapping.objectmap import node_cloud
+
+        self.people = self.tracker.people()
+        self.entities = []
+        trees = {}
+        for node in self.object_map.nodes:
+            pts = node_cloud(self.map_path, node)
+            if len(pts) == 0:
+                continue
+            self.centres[node.id] = np.asarray(node.box.center, dtype=float)
+            self.entities.append(SceneEntity(node.id, node.class_name, voxel_down(pts, RENDER_VOXEL), RENDER_VOXEL))
+            trees[node.id] = (node.class_name, cKDTree(pts))
+        for person in self.people:
+            pts = np.asarray(person.points, dtype=float)
+            self.centres[person.id] = np.asarray(person.box.center, dtype=float)
+            self.entities.append(SceneEntity(person.id, "person", voxel_down(pts, RENDER_VOXEL), RENDER_VOXEL, True))
+            self.geometry[person.id] = person_geometry(person.id, pts, trees)
+
+    @property
+    def glossary(self) -> str:
+        """The benchmark frames' glossary (name, description, examples) as minified JSON."""
+        import json
+
+        from s3dsg.frames.inventory import BENCHMARK_FRAMES, default_inventory
+
+        inventory = default_inventory()
+        entries = [
+            {"frame": f.name, "description": f.description, "examples": f.examples()}
+            for f in (inventory.get(name) for name in BENCHMARK_FRAMES)
+            if f is not None
+        ]
+        return json.dumps(entries, separators=(",", ":"))
+
+    def head_position(self, person: str) -> np.ndarray:
+        """The person's head: median of its per-frame estimates, else the top of the body."""
+        track = self.head_tracks.get(person)
+        if track:
+            return np.median(np.array([p for p, _ in track]), axis=0)
+        pts = next(np.asarray(p.points) for p in self.people if p.id == person)
+        top = pts[pts[:, 2] > pts[:, 2].max() - 0.15]
+        return top.mean(axis=0)
+
+    def gaze(self, person: str) -> np.ndarray:
+        track = self.head_tracks.get(person)
+        if not track:
+            return np.array([1.0, 0.0, 0.0])
+        g = np.mean(np.array([d for _, d in track]), axis=0)
+        return g / (np.linalg.norm(g) + 1e-12)
+
+
+def person_geometry(node: str, points: np.ndarray, trees: dict) -> PersonGeometry:
+    """Height, extents and the map nodes the body touches."""
+    lower, upper = points.min(0), points.max(0)
+    extent = upper - lower
+    contacts = []
+    for other, (class_name, tree) in sorted(trees.items()):
+        d, _ = tree.query(points, distance_upper_bound=CONTACT_M)
+        near = np.isfinite(d)
+        if near.sum() >= 3:
+            contacts.append(Contact(other, class_name, int(near.sum()), float(points[near, 2].mean())))
+    return PersonGeometry(node, float(upper[2]), float(max(extent[0], extent[1])), float(extent[2]), tuple(contacts))
