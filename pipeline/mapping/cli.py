@@ -1,0 +1,62 @@
+"""`s3dsg pipeline map`: fuse a dataset's detections into the object map (map.json + clouds)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command("map")
+@click.argument("dataset", type=click.Path(path_type=Path))
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path, dir_okay=False),
+    required=True,
+    help="map.json to write; node clouds go to map_clouds/ beside it.",
+)
+@click.option(
+    "--detections",
+    type=click.Choice(["oracle", "conceptgraphs"]),
+    default="oracle",
+    show_default=True,
+    help="Detection source: the renderer's masks, or ConceptGraphs' gsa_detections pickles.",
+)
+@click.option(
+    "--detections-dir",
+    type=click.Path(path_type=Path),
+    help="The gsa_detections_<variant> folder (conceptgraphs; default: found in the dataset).",
+)
+@click.option(
+    "--voxel",
+    type=click.FloatRange(0.001, 1.0),
+    default=0.025,
+    show_default=True,
+    help="Voxel size of the clouds (m).",
+)
+@click.option(
+    "--frame-stride", type=click.IntRange(1), default=1, show_default=True, help="Use every k-th frame."
+)
+@click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
+def map_command(
+    dataset: Path,
+    out: Path,
+    detections: str,
+    detections_dir: Path | None,
+    voxel: float,
+    frame_stride: int,
+    progress: bool,
+) -> None:
+    """Fuse DATASET's per-frame detections into an object map, people excluded (ConceptGraphs-style)."""
+    from pipeline.dataset import RobotDataset
+    from pipeline.detections import make_detector
+    from pipeline.mapping.fuse import summary_line, timed_build
+
+    robot = RobotDataset(dataset)
+    options = {"detections_dir": detections_dir} if detections_dir is not None else {}
+    detector = make_detector(detections, robot, **options)
+    result, seconds = timed_build(
+        robot, detector, out, voxel=voxel, frame_stride=frame_stride, progress=progress
+    )
+    frames = len(robot.frames[::frame_stride])
+    click.echo(f"{summary_line(result, seconds, frames)}; wrote {out}")
