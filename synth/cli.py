@@ -104,6 +104,47 @@ def generate_dataset(preset, seed, out_dir, config_path, frames, width, height, 
     _report(result)
 
 
+@app.command("benchmark")
+@click.option("--scenes", type=click.IntRange(1, 100_000), required=True, help="Scenes in the batch.")
+@click.option("--seed", type=click.IntRange(0), required=True, help="The batch's seed (scene seeds from it).")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True, help="Batch folder.")
+@click.option("--preset", default="benchmark", show_default=True, help="Preset to start from.")
+@click.option(
+    "--config", "config_path", type=click.Path(path_type=Path), help="TOML or YAML file laid over the preset."
+)
+@click.option("--frames", type=click.IntRange(1, 100_000), help="Frames per scene (default: the preset's).")
+@click.option("--format", "formats", default="", help="Exports, comma-separated: replica,scannet,solo,coco.")
+@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
+@click.option("--workers", type=click.IntRange(1, 1024), default=1, show_default=True,
+              help="Scenes at once (local processes, or the CPUs of a local Ray instance).")  # fmt: skip
+@click.option("--ray-address", help="Join this Ray cluster (ray://host:10001 or auto), not a local one.")
+@click.option("--retries", type=click.IntRange(0, 100), default=3, show_default=True,
+              help="Times a scene is run again after its worker process dies.")  # fmt: skip
+def benchmark_batch(scenes, seed, out_dir, preset, config_path, frames, formats, executor, workers,
+                    ray_address, retries) -> None:  # fmt: skip
+    """Generate a batch of datasets, one per scene, and summarise it; resumes per scene."""
+    from synth.benchmark import run_benchmark, with_frames
+    from synth.config import load_config
+
+    config = with_frames(load_config(preset, config_path), frames)
+    names = [f.strip() for f in formats.split(",") if f.strip()]
+
+    def report(outcome, done: int, total: int) -> None:
+        what = f"{outcome.rendered} frames rendered in {outcome.seconds:.1f} s"
+        what = "failed" if outcome.error else "complete already" if outcome.skipped else what
+        click.echo(f"[{done}/{total}] {outcome.name} (seed {outcome.seed}): {what}")
+
+    result = run_benchmark(config, scenes, seed, out_dir, names, executor=executor, workers=workers,
+                           address=ray_address, retries=retries, report=report)  # fmt: skip
+    t = result.timings
+    click.echo(
+        f"batch {result.out}: {len(result.outcomes)} scenes ({result.skipped} complete already) "
+        f"in {t.get('total_s', 0.0):.1f} s with {executor}"
+    )
+    for name, path in result.paths.items():
+        click.echo(f"  {name:14} {path}")
+
+
 def _report(result) -> None:
     """Where the outputs are, how long it took, and what validation found."""
     t = result.timings

@@ -1,0 +1,11 @@
+"""Where a batch's scenes run: executors by name, behind one interface (`base.Executor`)."""
+
+from __future__ import annotations
+
+from synth.executors.base import Executor, SceneJob, SceneOutcome, run_scene, scene_complete
+from synth.executors.local import LocalExecutor
+from synth.executors.ray_tasks import RayExecutor
+
+EXECUTORS: dict[str, type] = {"local": LocalExecutor, "ray": RayExecutor}
+
+__all__ = ["EXECUTORS", "Executor", "SceneJob", "SceneOutcome", "run_scene", "scene_complete"]
