@@ -36,7 +36,8 @@ if [ "$want" != "$have" ] || ! "$VENV/bin/python" -c "import s3dsg" 2>/dev/null;
     # The CPU build of torch lies on disk; installing it first keeps pip from resolving a
     # CUDA build for anny (see ../shared/reference/conventions.md).
     "$VENV/bin/python" -m pip install -q "torch==2.13.0"
-    "$VENV/bin/python" -m pip install -q -e ".[dev]"
+    # The ray extra: the benchmark batch's Ray executor, which the tests run.
+    "$VENV/bin/python" -m pip install -q -e ".[dev,ray]"
     # pysolotools (the SOLO reader the tests use) pins numpy~=1.23 and pandas~=1.4, which do
     # not build on Python 3.11; its reader runs on current ones, so install it without them.
     "$VENV/bin/python" -m pip install -q --no-deps "pysolotools==0.3.17"
