@@ -21,6 +21,11 @@ class ReasonerConfig(_Section):
     concurrency: int = Field(default=4, ge=1, le=256, description="calls in flight")
     max_retries: int = Field(default=4, ge=0, le=20)
     timeout_s: float = Field(default=120.0, gt=0)
+    backoff_s: float = Field(default=1.0, ge=0, description="first retry's wait; doubles, with jitter")
+    backoff_max_s: float = Field(default=60.0, ge=0, description="longest wait between retries")
+    max_completion_tokens: int | None = Field(default=None, ge=1, description="sent only when set")
+    temperature: float | None = Field(default=None, ge=0, le=2, description="not sent to GPT-5/o-series")
+    reasoning_effort: str | None = Field(default=None, description="e.g. minimal, low; sent only when set")
     cache_dir: str | None = Field(default=None, description="disk cache; default RUN/cache")
     prompts_dir: str | None = Field(default=None, description="your own prompt templates")
 
