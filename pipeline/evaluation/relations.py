@@ -1,0 +1,308 @@
+"""Scoring one run's activity relations against one scene's ground truth, with a reason for every miss."""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pipeline.evaluation.matching import DEFAULT_VOXEL, IOU_THRESHOLD, NodeMatches, match_nodes
+from pipeline.evaluation.report import Confusion, Metrics, NodeMatch, Outcome, SceneReport
+from pipeline.evaluation.runfolder import GroundTruth, Run, Trace, load_gt, load_run
+from s3dsg.errors import InputError
+from s3dsg.relations import Relation
+
+NONE = "(none)"
+
+
+def dedupe(relations: Sequence[Relation]) -> tuple[list[Relation], int]:
+    """One relation per (subject, object, frame), the first kept; and how many were dropped."""
+    seen: set[tuple[str, str, str]] = set()
+    out = []
+    for rel in relations:
+        if rel.key not in seen:
+            seen.add(rel.key)
+            out.append(rel)
+    return out, len(relations) - len(out)
+
+
+@dataclass
+class _Ends:
+    """How a prediction's ends meet a ground-truth relation's ends."""
+
+    s: float
+    o: float
+
+    def score(self) -> tuple[float, float]:
+        return (min(self.s, self.o), self.s + self.o)
+
+
+def score_relations(
+    preds: Sequence[Relation],
+    gts: Sequence[Relation],
+    nodes: NodeMatches,
+    trace: Trace | None = None,
+) -> tuple[list[Outcome], Confusion]:
+    """TP/FP/FN outcomes (predictions in order, then misses) and the frame confusion table."""
+    trace = trace or Trace()
+    thr = nodes.threshold
+
+    def ends(p: Relation | dict[str, Any], g: Relation) -> _Ends | None:
+        ps, po = (p["subject"], p["object"]) if isinstance(p, dict) else (p.subject, p.object)
+        s, o = nodes.pair(ps, g.subject), nodes.pair(po, g.object)
+        return _Ends(s, o) if s >= thr and o >= thr else None
+
+    on_ends: dict[int, list[tuple[int, _Ends]]] = defaultdict(list)  # prediction -> GT sharing its ends
+    for i, p in enumerate(preds):
+        for j, g in enumerate(gts):
+            e = ends(p, g)
+            if e is not None:
+                on_ends[i].append((j, e))
+    candidates = [
+        (e.score(), i, j) for i, pairs in on_ends.items() for j, e in pairs if preds[i].frame == gts[j].frame
+    ]
+    candidates.sort(key=lambda c: (-c[0][0], -c[0][1], c[1], c[2]))
+    pred_to_gt: dict[int, int] = {}
+    gt_to_pred: dict[int, int] = {}
+    for _, i, j in candidates:
+        if i not in pred_to_gt and j not in gt_to_pred:
+            pred_to_gt[i], gt_to_pred[j] = j, i
+
+    outcomes: list[Outcome] = []
+    partner: dict[int, int | None] = {}  # prediction -> GT relation for the confusion table
+    duplicates: set[int] = set()
+    for i, p in enumerate(preds):
+        base = dict(
+            subject=p.subject, frame=p.frame, object=p.object, kind=p.kind, phrase=p.phrase, count=p.count
+        )
+        if i in pred_to_gt:
+            j = pred_to_gt[i]
+            e = next(e for jj, e in on_ends[i] if jj == j)
+            partner[i] = j
+            outcomes.append(Outcome(status="tp", **base, **_other(gts[j], e)))
+            continue
+        s_match, o_match = nodes.gt_for(p.subject), nodes.gt_for(p.object)
+        if not s_match or not o_match:
+            missing = [n for n, m in ((p.subject, s_match), (p.object, o_match)) if not m]
+            detail = f"{', '.join(missing)} match no ground-truth entity (IoU >= {thr})"
+            best = [nodes_best(nodes, n) for n in missing]
+            detail += "; best: " + ", ".join(best)
+            outcomes.append(Outcome(status="fp", reason="no matching node", **base, detail=detail))
+            continue
+        pairs = sorted(on_ends[i], key=lambda je: (-je[1].score()[0], -je[1].score()[1], je[0]))
+        same = [(j, e) for j, e in pairs if gts[j].frame == p.frame]
+        if same:
+            j, e = same[0]
+            duplicates.add(i)
+            detail = f"the ground-truth relation is already matched by {_name(preds[gt_to_pred[j]])}"
+            outcomes.append(
+                Outcome(status="fp", reason="duplicate", **base, **_other(gts[j], e), detail=detail)
+            )
+        elif pairs:
+            free = [(j, e) for j, e in pairs if j not in gt_to_pred] or pairs
+            j, e = free[0]
+            partner[i] = j
+            detail = f"ground truth on these ends: {', '.join(sorted({gts[jj].frame for jj, _ in pairs}))}"
+            outcomes.append(
+                Outcome(status="fp", reason="wrong frame", **base, **_other(gts[j], e), detail=detail)
+            )
+        else:
+            partner[i] = None
+            detail = (
+                f"{p.subject} ~ {s_match[0][0]}, {p.object} ~ {o_match[0][0]}: no such ground-truth relation"
+            )
+            outcomes.append(Outcome(status="fp", reason="spurious", **base, detail=detail))
+
+    for j, g in enumerate(gts):
+        if j in gt_to_pred:
+            continue
+        reason, detail, extra = _fn_reason(j, g, preds, on_ends, pred_to_gt, nodes, trace)
+        outcomes.append(
+            Outcome(
+                status="fn", reason=reason, subject=g.subject, frame=g.frame, object=g.object, kind=g.kind,
+                phrase=g.phrase, count=g.count, detail=detail, **extra,
+            )
+        )  # fmt: skip
+    return outcomes, _confusion(preds, gts, partner, duplicates, nodes)
+
+
+def nodes_best(nodes: NodeMatches, pred_id: str) -> str:
+    i = nodes.pred_ids.index(pred_id) if pred_id in nodes.pred_ids else None
+    if i is None:
+        return f"{pred_id} has no cloud"
+    if not nodes.gt_ids:
+        return f"{pred_id}: no ground-truth entities"
+    j = int(nodes.iou[i].argmax())
+    return f"{pred_id} ~ {nodes.gt_ids[j]} IoU {nodes.iou[i, j]:.3f}"
+
+
+def _name(r: Relation | dict[str, Any]) -> str:
+    if isinstance(r, dict):
+        return f"{r.get('subject')} -{r.get('frame')}-> {r.get('object')}"
+    return f"{r.subject} -{r.frame}-> {r.object}"
+
+
+def _other(g: Relation, e: _Ends) -> dict[str, Any]:
+    return dict(
+        match_subject=g.subject, match_frame=g.frame, match_object=g.object, match_kind=g.kind,
+        subject_iou=round(e.s, 4), object_iou=round(e.o, 4),
+    )  # fmt: skip
+
+
+def _fn_reason(
+    j: int,
+    g: Relation,
+    preds: Sequence[Relation],
+    on_ends: dict[int, list[tuple[int, _Ends]]],
+    pred_to_gt: dict[int, int],
+    nodes: NodeMatches,
+    trace: Trace,
+) -> tuple[str, str, dict[str, Any]]:
+    thr = nodes.threshold
+    s_nodes, o_nodes = nodes.pred_for(g.subject), nodes.pred_for(g.object)
+    if not s_nodes or not o_nodes:
+        missing = [n for n, m in ((g.subject, s_nodes), (g.object, o_nodes)) if not m]
+        return "no matching node", f"no run node matches {', '.join(missing)} (IoU >= {thr})", {}
+    s_ids, o_ids = {n for n, _ in s_nodes}, {n for n, _ in o_nodes}
+    here = lambda c: c.get("subject") in s_ids and c.get("object") in o_ids  # noqa: E731
+    pruned = [c for c in trace.candidates if here(c) and c.get("frame") == g.frame and c.get("kept") is False]
+    if pruned:
+        c = max(pruned, key=lambda c: (c.get("count", 0), _name(c)))
+        detail = f"{_name(c)} seen {c.get('count')} times, below the keep threshold {c.get('threshold')}"
+        return "pruned", detail, _ids(c)
+    lying = [(i, e) for i, pairs in on_ends.items() for jj, e in pairs if jj == j]
+    taken = [i for i, _ in lying if preds[i].frame == g.frame]
+    if taken:
+        i = taken[0]
+        other = preds[i]
+        detail = f"{_name(other)} matched another ground-truth relation better"
+        if i in pred_to_gt:
+            detail = f"{_name(other)} is matched to ground truth #{pred_to_gt[i]} instead"
+        return "taken", detail, _ids(other)
+    if lying:
+        frames = sorted({preds[i].frame for i, _ in lying})
+        i = lying[0][0]
+        return "wrong frame", f"predicted {', '.join(frames)} on these ends", _ids(preds[i])
+    wrong_pruned = [c for c in trace.candidates if here(c) and c.get("frame") != g.frame]
+    if wrong_pruned:
+        c = wrong_pruned[0]
+        return "wrong frame", f"only candidate(s) with other frames, pruned: {_name(c)}", _ids(c)
+    unresolved = [
+        u for u in trace.unresolved if u.get("person") in s_ids and _canonical(u["phrase"]) == g.frame
+    ]
+    if unresolved:
+        u = unresolved[0]
+        detail = (
+            f"{u['person']} proposed '{u['phrase']}' in {len(unresolved)} frame(s) (first {u['frame']}) "
+            f"but no target was grounded: {u['why']}"
+        )
+        return "ungrounded", detail, {}
+    if not trace.present:
+        return "no trace", "not predicted; the run has no trace.jsonl to tell pruned from never proposed", {}
+    return "never proposed", f"no candidate edge between {sorted(s_ids)} and {sorted(o_ids)} in {g.frame}", {}
+
+
+def _ids(r: Relation | dict[str, Any]) -> dict[str, Any]:
+    if isinstance(r, dict):
+        return dict(match_subject=r.get("subject"), match_frame=r.get("frame"), match_object=r.get("object"))
+    return dict(match_subject=r.subject, match_frame=r.frame, match_object=r.object)
+
+
+def _canonical(phrase: str) -> str:
+    """The frame the pipeline's consolidation gives a phrase (the shared canonicaliser)."""
+    from s3dsg.frames.canonicalize import default_canonicalizer
+
+    return default_canonicalizer()(phrase).frame
+
+
+def _confusion(
+    preds: Sequence[Relation],
+    gts: Sequence[Relation],
+    partner: dict[int, int | None],
+    duplicates: set[int],
+    nodes: NodeMatches,
+) -> Confusion:
+    cells: dict[tuple[str, str], int] = defaultdict(int)
+    partnered = {j for j in partner.values() if j is not None}
+    for i, j in partner.items():
+        if i not in duplicates:
+            cells[(gts[j].frame if j is not None else NONE, preds[i].frame)] += 1
+    for j, g in enumerate(gts):
+        if j not in partnered and nodes.pred_for(g.subject) and nodes.pred_for(g.object):
+            cells[(g.frame, NONE)] += 1
+    rows = [*sorted({r for r, _ in cells} - {NONE}), NONE]
+    cols = [*sorted({c for _, c in cells} - {NONE}), NONE]
+    return Confusion(rows=rows, cols=cols, counts=[[cells.get((r, c), 0) for c in cols] for r in rows])
+
+
+def split_metrics(outcomes: Sequence[Outcome], attr: str) -> dict[str, Metrics]:
+    """P/R/F1 per value of `attr` (kind or frame): recall over GT values, precision over predicted ones."""
+    tp_pred: dict[str, int] = defaultdict(int)
+    n_pred: dict[str, int] = defaultdict(int)
+    tp_gt: dict[str, int] = defaultdict(int)
+    n_gt: dict[str, int] = defaultdict(int)
+    for o in outcomes:
+        own = getattr(o, attr)
+        if o.status in ("tp", "fp"):
+            n_pred[own] += 1
+            tp_pred[own] += o.status == "tp"
+        if o.status == "tp":  # the GT side of a TP: the matched relation's kind or frame
+            gt_value = getattr(o, f"match_{attr}")
+            n_gt[gt_value] += 1
+            tp_gt[gt_value] += 1
+        elif o.status == "fn":
+            n_gt[own] += 1
+    keys = sorted(set(n_pred) | set(n_gt))
+    return {k: Metrics.of(tp_pred[k], n_pred[k], tp_gt[k], n_gt[k]) for k in keys}
+
+
+def evaluate_scene(
+    run: Run | str | Path,
+    gt: GroundTruth | str | Path,
+    voxel: float = DEFAULT_VOXEL,
+    threshold: float = IOU_THRESHOLD,
+) -> SceneReport:
+    """Score one run folder against one dataset's ground truth."""
+    start = time.perf_counter()
+    run = run if isinstance(run, Run) else load_run(run)
+    gt = gt if isinstance(gt, GroundTruth) else load_gt(gt)
+    gt_ids = gt.entity_ids()
+    ends = {e for r in gt.relations for e in (r.subject, r.object)}
+    missing = sorted(ends - set(gt_ids))
+    if missing:
+        raise InputError(f"{gt.relations_path}: no ground-truth cloud for {', '.join(missing[:5])}")
+    nodes = match_nodes(run.node_keys(voxel), gt.entity_keys(voxel, gt_ids), threshold, voxel)
+    preds, drop_p = dedupe(run.relations)
+    gts, drop_g = dedupe(gt.relations)
+    outcomes, confusion = score_relations(preds, gts, nodes, run.trace)
+    tp = sum(o.status == "tp" for o in outcomes)
+    node_rows = []
+    for node in run.graph.nodes():
+        matches = [(g, round(v, 4)) for g, v in nodes.gt_for(node.id)]
+        best = None
+        if node.id in nodes.pred_ids and nodes.gt_ids:
+            i = nodes.pred_ids.index(node.id)
+            j = int(nodes.iou[i].argmax())
+            best = (nodes.gt_ids[j], round(float(nodes.iou[i, j]), 4))
+        node_rows.append(NodeMatch(node=node.id, class_name=node.class_name, matches=matches, best=best))
+    return SceneReport(
+        scene_id=gt.scene_id,
+        run=str(run.root),
+        dataset=str(gt.root),
+        gt_relationships=str(gt.relations_path),
+        source=run.source(),
+        voxel=voxel,
+        iou_threshold=threshold,
+        overall=Metrics.of(tp, len(preds), tp, len(gts)),
+        by_kind=split_metrics(outcomes, "kind"),
+        by_frame=split_metrics(outcomes, "frame"),
+        confusion=confusion,
+        outcomes=outcomes,
+        nodes=node_rows,
+        duplicates_dropped={"predicted": drop_p, "ground_truth": drop_g},
+        trace=run.trace.present,
+        seconds=round(time.perf_counter() - start, 4),
+    )

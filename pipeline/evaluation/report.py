@@ -1,0 +1,262 @@
+"""The evaluation's file models (pydantic) and its writers: report.json, report.md, misses.csv."""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from s3dsg.io import atomic_write_text, write_model
+from s3dsg.schema import Versioned
+
+RULES = [
+    "A predicted relation is a true positive when its subject and object nodes each match the "
+    "ground-truth relation's entities with a point-cloud IoU >= the threshold (clouds voxelised at the "
+    "stated size, IoU of occupied voxel sets) and its frame is the same frame name.",
+    "Greedy one-to-one matching: candidate (prediction, ground truth) pairs are taken by decreasing "
+    "min(subject IoU, object IoU), then their sum, then file order; each relation is used at most once.",
+    "Relations with the same (subject, object, frame) are one edge: later copies are dropped on both sides.",
+    "Precision is 0 when nothing is predicted, recall 0 when there is no ground truth, F1 0 when P + R = 0.",
+    "Local/remote: recall splits by the ground truth's kind, precision by the prediction's kind.",
+    "By frame: recall over ground-truth relations of the frame, precision over predictions of the frame.",
+    "Totals: 'paper' is the mean over scenes of P, R and F1 (the paper's Total row); 'pooled' counts all "
+    "relations of all scenes together.",
+    "Frame confusion: each non-duplicate prediction whose ends both match ground-truth entities, against "
+    "the ground-truth relation it matched or else the best-matching one on the same ends ('(none)' when "
+    "those entities hold no ground-truth relation); ground-truth relations with matching nodes that no "
+    "prediction lies on appear under '(none)'.",
+]
+
+Status = Literal["tp", "fp", "fn"]
+FN_REASONS = (
+    "no matching node",
+    "pruned",
+    "taken",
+    "wrong frame",
+    "ungrounded",
+    "never proposed",
+    "no trace",
+)
+FP_REASONS = ("no matching node", "duplicate", "wrong frame", "spurious")
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Metrics(_Model):
+    tp_pred: int = Field(description="predictions that are true positives")
+    n_pred: int
+    tp_gt: int = Field(description="ground-truth relations matched")
+    n_gt: int
+    precision: float
+    recall: float
+    f1: float
+
+    @classmethod
+    def of(cls, tp_pred: int, n_pred: int, tp_gt: int, n_gt: int) -> Metrics:
+        p = tp_pred / n_pred if n_pred else 0.0
+        r = tp_gt / n_gt if n_gt else 0.0
+        f1 = 2 * p * r / (p + r) if p + r > 0 else 0.0
+        return cls(tp_pred=tp_pred, n_pred=n_pred, tp_gt=tp_gt, n_gt=n_gt, precision=p, recall=r, f1=f1)
+
+    def __add__(self, other: Metrics) -> Metrics:
+        return Metrics.of(
+            self.tp_pred + other.tp_pred, self.n_pred + other.n_pred,
+            self.tp_gt + other.tp_gt, self.n_gt + other.n_gt,
+        )  # fmt: skip
+
+
+class MeanMetrics(_Model):
+    """The paper's Total row: plain means of the scenes' P, R and F1."""
+
+    scenes: int
+    precision: float
+    recall: float
+    f1: float
+
+    @classmethod
+    def of(cls, rows: list[Metrics]) -> MeanMetrics:
+        n = len(rows)
+        mean = lambda xs: sum(xs) / n if n else 0.0  # noqa: E731
+        return cls(
+            scenes=n,
+            precision=mean([m.precision for m in rows]),
+            recall=mean([m.recall for m in rows]),
+            f1=mean([m.f1 for m in rows]),
+        )
+
+
+class Outcome(_Model):
+    """One predicted (tp/fp) or ground-truth (fn) relation and why it scored so."""
+
+    status: Status
+    reason: str | None = None
+    subject: str
+    frame: str
+    object: str
+    kind: str
+    phrase: str | None = None
+    count: int = 1
+    match_subject: str | None = Field(default=None, description="the other side's subject id")
+    match_frame: str | None = None
+    match_object: str | None = None
+    match_kind: str | None = None
+    subject_iou: float | None = None
+    object_iou: float | None = None
+    detail: str = ""
+
+
+class Confusion(_Model):
+    rows: list[str] = Field(description="ground-truth frames, then '(none)'")
+    cols: list[str] = Field(description="predicted frames, then '(none)'")
+    counts: list[list[int]]
+
+
+class NodeMatch(_Model):
+    node: str
+    class_name: str
+    matches: list[tuple[str, float]] = Field(description="ground-truth entities with IoU >= threshold")
+    best: tuple[str, float] | None = Field(description="the highest-IoU entity, matched or not")
+
+
+class SceneReport(_Model):
+    scene_id: str
+    run: str
+    dataset: str
+    gt_relationships: str
+    source: dict[str, str]
+    voxel: float
+    iou_threshold: float
+    overall: Metrics
+    by_kind: dict[str, Metrics]
+    by_frame: dict[str, Metrics]
+    confusion: Confusion
+    outcomes: list[Outcome]
+    nodes: list[NodeMatch]
+    duplicates_dropped: dict[str, int]
+    trace: bool = Field(description="whether the run's trace was there to tell pruned from never proposed")
+    seconds: float = Field(description="evaluation wall time")
+
+
+class Totals(_Model):
+    paper: MeanMetrics
+    pooled: Metrics
+    by_kind: dict[str, Metrics]
+    by_frame: dict[str, Metrics]
+
+
+class EvaluationReport(Versioned):
+    rules: list[str] = Field(default_factory=lambda: list(RULES))
+    scenes: list[SceneReport]
+    totals: Totals
+
+
+def totals(scenes: list[SceneReport]) -> Totals:
+    pooled = Metrics.of(0, 0, 0, 0)
+    kinds: dict[str, Metrics] = {}
+    frames: dict[str, Metrics] = {}
+    for scene in scenes:
+        pooled = pooled + scene.overall
+        for table, part in ((kinds, scene.by_kind), (frames, scene.by_frame)):
+            for key, metrics in part.items():
+                table[key] = table[key] + metrics if key in table else metrics
+    return Totals(
+        paper=MeanMetrics.of([s.overall for s in scenes]),
+        pooled=pooled,
+        by_kind=dict(sorted(kinds.items())),
+        by_frame=dict(sorted(frames.items())),
+    )
+
+
+def make_report(scenes: list[SceneReport]) -> EvaluationReport:
+    return EvaluationReport(scenes=scenes, totals=totals(scenes))
+
+
+# -- writers ------------------------------------------------------------------------------
+
+
+def pct(x: float) -> str:
+    return f"{100 * x:.1f}"
+
+
+def _metrics_row(name: str, m: Metrics) -> str:
+    return (
+        f"| {name} | {pct(m.precision)} | {pct(m.recall)} | {pct(m.f1)} | "
+        f"{m.tp_pred}/{m.n_pred} | {m.tp_gt}/{m.n_gt} |"
+    )
+
+
+_HEAD = "| | P | R | F1 | TP/pred | TP/GT |\n|---|---|---|---|---|---|"
+
+
+def to_markdown(report: EvaluationReport) -> str:
+    out = ["# Relation evaluation", ""]
+    sources = {tuple(sorted(s.source.items())) for s in report.scenes}
+    for src in sorted(sources):
+        out.append("Source: " + ", ".join(f"{k} `{v}`" for k, v in src))
+    if report.scenes:
+        s0 = report.scenes[0]
+        out.append(f"Matching: IoU >= {s0.iou_threshold} of voxel sets at {s0.voxel} m; same frame.")
+    out += ["", "## Per scene (percent)", "", _HEAD]
+    out += [_metrics_row(s.scene_id, s.overall) for s in report.scenes]
+    t = report.totals
+    out.append(
+        f"| **Total (mean of scenes)** | {pct(t.paper.precision)} | {pct(t.paper.recall)} | "
+        f"{pct(t.paper.f1)} | | |"
+    )
+    out.append(_metrics_row("**Pooled**", t.pooled))
+    out += ["", "## Local / remote (pooled; recall by ground-truth kind, precision by predicted kind)", ""]
+    out += [_HEAD, *(_metrics_row(k, m) for k, m in t.by_kind.items())]
+    out += ["", "## By frame (pooled)", "", _HEAD, *(_metrics_row(k, m) for k, m in t.by_frame.items())]
+    for scene in report.scenes:
+        c = scene.confusion
+        out += ["", f"## Frame confusion: {scene.scene_id} (rows ground truth, columns predicted)", ""]
+        out.append("| GT \\ pred | " + " | ".join(c.cols) + " |")
+        out.append("|---" * (len(c.cols) + 1) + "|")
+        for r, row in zip(c.rows, c.counts, strict=True):
+            out.append(f"| {r} | " + " | ".join(str(v) for v in row) + " |")
+    out += ["", "## Misses", "", "| scene | status | reason | subject | frame | object | kind | detail |"]
+    out.append("|---|---|---|---|---|---|---|---|")
+    for scene in report.scenes:
+        for o in scene.outcomes:
+            if o.status != "tp":
+                out.append(
+                    f"| {scene.scene_id} | {o.status.upper()} | {o.reason} | {o.subject} | {o.frame} | "
+                    f"{o.object} | {o.kind} | {o.detail.replace('|', '/')} |"
+                )
+    out += ["", "## Rules", "", *(f"- {r}" for r in report.rules), ""]
+    return "\n".join(out)
+
+
+MISS_COLUMNS = [
+    "scene", "status", "reason", "subject", "frame", "object", "kind", "phrase", "count",
+    "match_subject", "match_frame", "match_object", "subject_iou", "object_iou", "detail",
+]  # fmt: skip
+
+
+def misses_csv(report: EvaluationReport) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(MISS_COLUMNS)
+    for scene in report.scenes:
+        for o in scene.outcomes:
+            if o.status == "tp":
+                continue
+            row = o.model_dump()
+            row["scene"] = scene.scene_id
+            writer.writerow(["" if row[c] is None else row[c] for c in MISS_COLUMNS])
+    return buf.getvalue()
+
+
+def write_report(report: EvaluationReport, out: str | Path) -> list[Path]:
+    """report.json, report.md and misses.csv under `out`, each written atomically."""
+    out = Path(out)
+    return [
+        write_model(out / "report.json", report),
+        atomic_write_text(out / "report.md", to_markdown(report)),
+        atomic_write_text(out / "misses.csv", misses_csv(report)),
+    ]

@@ -1,0 +1,183 @@
+"""Reading a pipeline run folder (docs: notes run_format, `RUN/`) and a ground-truth dataset for scoring.
+
+Only the scorer reads ground truth (relationships, queries, entity clouds); the run's graph,
+relations, clouds and trace are the predictions and their history.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.evaluation.matching import DEFAULT_VOXEL, cloud_keys
+from s3dsg.dataset import INSTANCE_CLOUD, MANIFEST, RELATIONSHIPS
+from s3dsg.errors import InputError
+from s3dsg.graph import SocialSceneGraph
+from s3dsg.io import read_json, read_model
+from s3dsg.relations import Relation, RelationshipsFile
+
+GRAPH, RUN_RELATIONS, TRACE, RUN_INFO = "graph.json", "relationships.json", "trace.jsonl", "run.json"
+
+
+@dataclass
+class Trace:
+    """What the scorer takes from trace.jsonl: every candidate edge and the unresolved proposals.
+
+    An unresolved proposal is `{"person", "phrase", "frame", "why"}`: an `ungrounded` item
+    (its person mark mapped to a node through the same frame's `detect` marks) or a `solve`
+    record whose solver chose no target.
+    """
+
+    present: bool = False
+    candidates: list[dict[str, Any]] = field(default_factory=list)  # the consolidate record's edges
+    unresolved: list[dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass
+class Run:
+    root: Path
+    graph: SocialSceneGraph
+    relations: list[Relation]
+    trace: Trace
+    info: dict[str, Any]  # run.json as read (empty when absent)
+
+    @property
+    def config(self) -> dict[str, Any]:
+        return self.info.get("config", {}) if isinstance(self.info.get("config"), dict) else {}
+
+    def source(self) -> dict[str, str]:
+        """Method, reasoner, model, detections and head source, as run.json states them."""
+        cfg = self.config
+        reasoner = cfg.get("reasoner", {}) if isinstance(cfg.get("reasoner"), dict) else {}
+        return {
+            "method": str(cfg.get("method", "unknown")),
+            "reasoner": str(reasoner.get("name", "unknown")),
+            "model": str(reasoner.get("model", "") or "-"),
+            "detections": str(cfg.get("detections", "unknown")),
+            "heads": str(cfg.get("heads", "unknown")),
+        }
+
+    def node_keys(self, voxel: float = DEFAULT_VOXEL) -> dict[str, np.ndarray]:
+        """Voxel sets of every node with a cloud (a node without one matches nothing)."""
+        out = {}
+        for node in self.graph.nodes():
+            if node.point_cloud is None:
+                continue
+            path = self.root / node.point_cloud
+            if not path.is_file():
+                raise InputError(f"{self.root}: node {node.id}'s cloud {node.point_cloud} is missing")
+            out[node.id] = cloud_keys(path, voxel)
+        return out
+
+
+def load_run(root: str | Path) -> Run:
+    """A run folder's graph, kept relations, trace and run.json; InputError names what is wrong."""
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(f"{root}: not a run folder")
+    if not (root / GRAPH).is_file():
+        raise InputError(f"{root}: not a run folder (no {GRAPH})")
+    graph = SocialSceneGraph.load(root / GRAPH)
+    if (root / RUN_RELATIONS).is_file():
+        relations = read_model(root / RUN_RELATIONS, RelationshipsFile).relationships
+    else:
+        relations = list(graph.activity_edges)
+    known = {n.id for n in graph.nodes()}
+    for rel in relations:
+        for end in (rel.subject, rel.object):
+            if end not in known:
+                raise InputError(f"{root / RUN_RELATIONS}: relation names {end}, which is not in {GRAPH}")
+    info = read_json(root / RUN_INFO) if (root / RUN_INFO).is_file() else {}
+    if not isinstance(info, dict):
+        raise InputError(f"{root / RUN_INFO}: expected a JSON object")
+    return Run(root, graph, relations, read_trace(root / TRACE), info)
+
+
+def read_trace(path: Path) -> Trace:
+    """The consolidate record (every candidate edge) and the ungrounded records of trace.jsonl."""
+    if not path.is_file():
+        return Trace()
+    trace = Trace(present=True)
+    marks: dict[Any, dict[Any, str]] = {}  # frame -> mark -> node
+    ungrounded: list[dict[str, Any]] = []
+    with path.open(encoding="utf-8") as handle:
+        for number, line in enumerate(handle, 1):
+            if not line.strip():
+                continue
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise InputError(f"{path}: line {number}: malformed JSON: {exc.msg}") from None
+            if not isinstance(record, dict):
+                raise InputError(f"{path}: line {number}: expected a JSON object")
+            stage = record.get("stage")
+            if stage == "consolidate":
+                edges = record.get("edges", [])
+                if not isinstance(edges, list) or not all(isinstance(e, dict) for e in edges):
+                    raise InputError(f"{path}: line {number}: consolidate edges must be a list of objects")
+                trace.candidates.extend(edges)
+            elif stage == "detect":
+                marks[record.get("frame")] = {
+                    m.get("mark"): m.get("node") for m in record.get("marks") or [] if isinstance(m, dict)
+                }
+            elif stage == "ungrounded":
+                ungrounded.append(record)
+            elif stage == "solve" and record.get("choice") is None and isinstance(record.get("phrase"), str):
+                trace.unresolved.append(
+                    {"person": record.get("person"), "phrase": record["phrase"], "frame": record.get("frame"),
+                     "why": "the solver chose no target"}
+                )  # fmt: skip
+    for record in ungrounded:
+        for item in record.get("items") or []:
+            if isinstance(item, dict) and isinstance(item.get("phrase"), str):
+                person = marks.get(record.get("frame"), {}).get(item.get("person"))
+                trace.unresolved.append(
+                    {"person": person, "phrase": item["phrase"], "frame": record.get("frame"),
+                     "why": f"its target mark {item.get('target')} named no node"}
+                )  # fmt: skip
+    return trace
+
+
+@dataclass
+class GroundTruth:
+    root: Path
+    scene_id: str
+    relations: list[Relation]
+    relations_path: Path
+
+    def cloud_path(self, entity_id: str) -> Path:
+        return self.root / INSTANCE_CLOUD.format(entity_id=entity_id)
+
+    def entity_ids(self) -> list[str]:
+        folder = self.cloud_path("x").parent
+        return sorted(p.stem for p in folder.glob("*.ply"))
+
+    def entity_keys(
+        self, voxel: float = DEFAULT_VOXEL, ids: list[str] | None = None
+    ) -> dict[str, np.ndarray]:
+        """Voxel sets of the entities' clouds (all of them by default)."""
+        ids = self.entity_ids() if ids is None else ids
+        missing = [i for i in ids if not self.cloud_path(i).is_file()]
+        if missing:
+            raise InputError(f"{self.root}: no ground-truth cloud for {', '.join(missing[:5])}")
+        return {i: cloud_keys(self.cloud_path(i), voxel) for i in ids}
+
+
+def load_gt(root: str | Path, relationships: str | Path | None = None) -> GroundTruth:
+    """A dataset's ground truth: its relations (or an `annotate aggregate` file) and its entity clouds."""
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(f"{root}: not a dataset folder")
+    path = Path(relationships) if relationships is not None else root / RELATIONSHIPS
+    gt = read_model(path, RelationshipsFile)
+    if not (root / INSTANCE_CLOUD.format(entity_id="x")).parent.is_dir():
+        raise InputError(f"{root}: no ground-truth entity clouds ({Path(INSTANCE_CLOUD).parent})")
+    scene_id = gt.scene_id
+    if scene_id is None and (root / MANIFEST).is_file():
+        manifest = read_json(root / MANIFEST)
+        scene_id = manifest.get("scene_id") if isinstance(manifest, dict) else None
+    return GroundTruth(root, scene_id or root.name, list(gt.relationships), path)

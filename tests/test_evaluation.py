@@ -1,0 +1,260 @@
+"""Relation scoring: IoU matching, TP/FP/FN with reasons, totals, report files, the CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from eval_fixture import block, consolidate, edge, make_gt, make_run, rel
+
+from pipeline.evaluation.matching import iou_matrix, voxel_keys
+from pipeline.evaluation.relations import evaluate_scene
+from pipeline.evaluation.report import MeanMetrics, Metrics, make_report, write_report
+from s3dsg.cli import run as cli
+
+V = 0.05
+
+
+def xyz(pts: np.ndarray) -> np.ndarray:
+    return np.stack([pts["x"], pts["y"], pts["z"]], 1)
+
+
+def test_iou_matrix_of_voxel_blocks() -> None:
+    gt = voxel_keys(xyz(block(0, 100)), V)
+    under = voxel_keys(xyz(block(82, 100)), V)  # 18 shared of 182: 0.0989
+    over = voxel_keys(xyz(block(81, 100)), V)  # 19 shared of 181: 0.1050
+    other_row = voxel_keys(xyz(block(0, 100, row=1)), V)
+    iou = iou_matrix([under, over, gt, other_row], [gt])
+    assert iou[:, 0] == pytest.approx([18 / 182, 19 / 181, 1.0, 0.0])
+    # many points in one voxel count once
+    dense = np.repeat(xyz(block(0, 10)), 7, axis=0) + np.random.default_rng(0).uniform(-0.02, 0.02, (70, 3))
+    assert len(voxel_keys(dense, V)) == 10
+    assert iou_matrix([], [gt]).shape == (0, 1)
+
+
+def _scene(tmp_path: Path, object_start: int):
+    """GT: person_0 SIT chair_0 (chair voxels 0..99); run: person_a SIT chair_a shifted to object_start."""
+    gt = make_gt(
+        tmp_path / "gt",
+        {"person_0": block(0, 20, row=5), "chair_0": block(0, 100)},
+        [rel("person_0", "SIT", "chair_0")],
+    )
+    run = make_run(
+        tmp_path / "run",
+        {"person_a": block(0, 20, row=5), "chair_a": block(object_start, 100)},
+        [rel("person_a", "SIT", "chair_a")],
+        trace=[consolidate(edge("person_a", "chair_a", "SIT", True, 3))],
+    )
+    return run, gt
+
+
+def test_iou_just_under_threshold_is_no_match(tmp_path: Path) -> None:
+    run, gt = _scene(tmp_path, 82)
+    s = evaluate_scene(run, gt, voxel=V)
+    assert (s.overall.tp_pred, s.overall.n_pred, s.overall.n_gt) == (0, 1, 1)
+    fp, fn = s.outcomes
+    assert (fp.status, fp.reason) == ("fp", "no matching node")
+    assert "chair_a" in fp.detail and "0.099" in fp.detail
+    assert (fn.status, fn.reason) == ("fn", "no matching node")
+    assert "chair_0" in fn.detail
+
+
+def test_iou_just_over_threshold_is_a_true_positive(tmp_path: Path) -> None:
+    run, gt = _scene(tmp_path, 81)
+    s = evaluate_scene(run, gt, voxel=V)
+    assert [o.status for o in s.outcomes] == ["tp"]
+    tp = s.outcomes[0]
+    assert (tp.match_subject, tp.match_object) == ("person_0", "chair_0")
+    assert tp.object_iou == pytest.approx(19 / 181, abs=1e-4)
+    assert s.overall.f1 == 1.0
+    nodes = {n.node: n for n in s.nodes}
+    assert nodes["chair_a"].matches == [("chair_0", pytest.approx(0.105, abs=1e-3))]
+
+
+def test_two_predictions_for_one_ground_truth_give_one_tp_one_fp(tmp_path: Path) -> None:
+    gt = make_gt(
+        tmp_path / "gt", {"person_0": block(0, 20, row=5), "chair_0": block(0, 100)},
+        [rel("person_0", "SIT", "chair_0")],
+    )  # fmt: skip
+    run = make_run(
+        tmp_path / "run",
+        {"person_a": block(0, 20, row=5), "chair_a": block(0, 100), "chair_b": block(50, 100)},
+        # the weaker match comes first: the greedy matcher still gives the TP to the better one
+        [rel("person_a", "SIT", "chair_b"), rel("person_a", "SIT", "chair_a")],
+        trace=[],
+    )
+    s = evaluate_scene(run, gt, voxel=V)
+    by_object = {o.object: o for o in s.outcomes}
+    assert by_object["chair_a"].status == "tp"
+    assert (by_object["chair_b"].status, by_object["chair_b"].reason) == ("fp", "duplicate")
+    assert (s.overall.tp_pred, s.overall.n_pred, s.overall.tp_gt, s.overall.n_gt) == (1, 2, 1, 1)
+    assert s.overall.precision == 0.5 and s.overall.recall == 1.0
+    # the duplicate is left out of the confusion table: one SIT/SIT cell
+    assert s.confusion.counts[s.confusion.rows.index("SIT")][s.confusion.cols.index("SIT")] == 1
+
+
+def test_a_node_matching_two_entities_is_used_once(tmp_path: Path) -> None:
+    # the run fused two people into one node: 0.55 IoU with person_0, 0.45 with person_1
+    gt = make_gt(
+        tmp_path / "gt",
+        {"person_0": block(0, 55, row=5), "person_1": block(55, 45, row=5), "sofa_0": block(0, 100)},
+        [rel("person_0", "SIT", "sofa_0"), rel("person_1", "SIT", "sofa_0")],
+    )
+    run = make_run(
+        tmp_path / "run", {"person_a": block(0, 100, row=5), "sofa_a": block(0, 100)},
+        [rel("person_a", "SIT", "sofa_a")], trace=[consolidate(edge("person_a", "sofa_a", "SIT", True, 4))],
+    )  # fmt: skip
+    s = evaluate_scene(run, gt, voxel=V)
+    tp = next(o for o in s.outcomes if o.status == "tp")
+    fn = next(o for o in s.outcomes if o.status == "fn")
+    assert tp.match_subject == "person_0"
+    assert (fn.subject, fn.reason) == ("person_1", "taken")
+    person = next(n for n in s.nodes if n.node == "person_a")
+    assert [m[0] for m in person.matches] == ["person_0", "person_1"]
+
+
+def test_false_negative_reasons_from_the_trace(tmp_path: Path) -> None:
+    clouds = {
+        "person_0": block(0, 20, row=9), "chair_0": block(0, 40, row=1), "tv_0": block(0, 40, row=2),
+        "lamp_0": block(0, 40, row=3), "book_0": block(0, 40, row=4), "cup_0": block(0, 40, row=6),
+        "phone_0": block(0, 40, row=7), "rug_0": block(0, 40, row=8),
+    }  # fmt: skip
+    gt = make_gt(
+        tmp_path / "gt",
+        clouds,
+        [
+            rel("person_0", "SIT", "chair_0"),  # predicted: TP
+            rel("person_0", "SEE", "tv_0", "remote"),  # candidate pruned
+            rel("person_0", "USE", "lamp_0"),  # predicted as TOUCH on these ends: wrong frame
+            rel("person_0", "READ", "book_0"),  # proposed, solver chose none: ungrounded
+            rel("person_0", "COOK", "cup_0"),  # nothing at all: never proposed
+            rel("person_0", "USE", "phone_0"),  # the run has no node for the phone
+        ],
+    )
+    run_clouds = {k.replace("_0", "_r"): v for k, v in clouds.items() if k != "phone_0"}
+    trace = [
+        {"frame": 3, "stage": "detect", "marks": [{"mark": 1, "node": "person_r", "class": "person"}]},
+        {"frame": 4, "stage": "detect", "marks": [{"mark": 1, "node": "person_r", "class": "person"}]},
+        {"frame": 3, "stage": "solve", "person": "person_r", "phrase": "reading", "choice": None, "reason": "-"},
+        {"frame": 4, "stage": "ungrounded", "items": [{"person": 1, "target": 9, "phrase": "cooking with"}]},
+        consolidate(
+            edge("person_r", "chair_r", "SIT", True, 5), edge("person_r", "tv_r", "SEE", False, 1, 2.0),
+            edge("person_r", "lamp_r", "TOUCH", True, 3),
+        ),
+    ]  # fmt: skip
+    preds = [rel("person_r", "SIT", "chair_r"), rel("person_r", "TOUCH", "lamp_r"), rel("person_r", "SIT", "rug_r")]
+    run = make_run(tmp_path / "run", run_clouds, preds, trace=trace)
+    s = evaluate_scene(run, gt, voxel=V)
+    fn = {o.object: o.reason for o in s.outcomes if o.status == "fn"}
+    fp = {o.object: o.reason for o in s.outcomes if o.status == "fp"}
+    # cooking with the cup was proposed but its target mark 9 named no node: ungrounded, not never proposed
+    assert fn == {
+        "tv_0": "pruned", "lamp_0": "wrong frame", "book_0": "ungrounded", "cup_0": "ungrounded",
+        "phone_0": "no matching node",
+    }  # fmt: skip
+    assert fp == {"lamp_r": "wrong frame", "rug_r": "spurious"}
+    pruned = next(o for o in s.outcomes if o.reason == "pruned")
+    assert "below the keep threshold 2.0" in pruned.detail
+    c = s.confusion
+    cell = lambda r, col: c.counts[c.rows.index(r)][c.cols.index(col)]  # noqa: E731
+    assert cell("SIT", "SIT") == 1 and cell("USE", "TOUCH") == 1 and cell("(none)", "SIT") == 1
+    assert cell("SEE", "(none)") == 1 and cell("READ", "(none)") == 1 and cell("COOK", "(none)") == 1
+    assert "PHONE" not in c.rows and "USE" in c.rows  # phone_0 has no node: its relation is not in the table
+    assert cell("USE", "(none)") == 0
+    # the run's trace without the solve and ungrounded records: never proposed
+    run2 = make_run(tmp_path / "run2", run_clouds, preds[:2], trace=trace[4:])
+    fn2 = {o.object: o.reason for o in evaluate_scene(run2, gt, voxel=V).outcomes if o.status == "fn"}
+    assert fn2["book_0"] == "never proposed" and fn2["cup_0"] == "never proposed"
+    # and without any trace, pruned cannot be told from never proposed
+    (run2 / "trace.jsonl").unlink()
+    fn3 = {o.object: o.reason for o in evaluate_scene(run2, gt, voxel=V).outcomes if o.status == "fn"}
+    assert fn3["tv_0"] == "no trace"
+
+
+def test_spurious_and_kind_split(tmp_path: Path) -> None:
+    gt = make_gt(
+        tmp_path / "gt",
+        {"person_0": block(0, 20, row=5), "tv_0": block(0, 50), "sofa_0": block(0, 50, row=2)},
+        [rel("person_0", "SEE", "tv_0", "local"), rel("person_0", "SIT", "sofa_0", "local")],
+    )
+    run = make_run(
+        tmp_path / "run",
+        {"person_a": block(0, 20, row=5), "tv_a": block(0, 50), "sofa_a": block(0, 50, row=2)},
+        [rel("person_a", "SEE", "tv_a", "remote"), rel("person_a", "LIE", "sofa_a", "remote")],
+        trace=[],
+    )
+    s = evaluate_scene(run, gt, voxel=V)
+    assert {o.reason for o in s.outcomes if o.status == "fp"} == {"wrong frame"}
+    # recall by the ground truth's kind (both local), precision by the prediction's kind (both remote)
+    assert s.by_kind["local"].model_dump(include={"tp_gt", "n_gt", "n_pred"}) == {"tp_gt": 1, "n_gt": 2, "n_pred": 0}
+    assert s.by_kind["remote"].model_dump(include={"tp_pred", "n_pred", "n_gt"}) == {
+        "tp_pred": 1, "n_pred": 2, "n_gt": 0,
+    }  # fmt: skip
+    assert s.by_frame["SEE"].f1 == 1.0 and s.by_frame["LIE"].n_pred == 1 and s.by_frame["SIT"].recall == 0.0
+
+
+def test_totals_paper_style_and_pooled(tmp_path: Path) -> None:
+    a = Metrics.of(1, 1, 1, 1)
+    b = Metrics.of(1, 3, 1, 4)
+    paper = MeanMetrics.of([a, b])
+    assert (paper.precision, paper.recall, paper.f1) == pytest.approx(((1 + 1 / 3) / 2, (1 + 1 / 4) / 2, (1 + 2 / 7) / 2))
+    pooled = a + b
+    assert (pooled.precision, pooled.recall, pooled.f1) == pytest.approx((0.5, 0.4, 4 / 9))
+
+
+def test_totals_reproduce_the_papers_total_row() -> None:
+    # Table II, map rows 1-11 (P, R, F1 per method); the Total row is their mean, not a pooled count
+    table = {
+        "CGH": ([75.0, 65.0, 60.0, 50.0, 33.3, 40.0, 66.7, 77.5, 47.3, 52.0, 56.0],
+                [27.3, 10.7, 33.3, 37.5, 25.0, 11.1, 40.0, 41.2, 20.4, 23.2, 10.0],
+                [40.0, 18.4, 42.8, 42.9, 28.6, 17.4, 50.0, 53.8, 28.5, 32.1, 17.0], (56.6, 25.4, 33.8)),
+        "wobd": ([50.0, 30.0, 75.0, 46.7, 70.0, 45.5, 33.5, 28.6, 20.6, 33.7, 36.5],
+                 [29.3, 14.7, 37.5, 75.0, 25.0, 56.0, 43.5, 41.8, 30.3, 40.2, 36.7],
+                 [36.9, 19.7, 50.0, 57.6, 36.8, 50.2, 37.9, 34.0, 24.5, 36.7, 36.6], (42.7, 39.1, 38.3)),
+        "ReaSoN": ([56.3, 58.1, 58.3, 46.7, 50.0, 65.0, 47.5, 64.3, 39.2, 40.5, 43.2],
+                   [81.8, 64.3, 77.8, 87.5, 75.0, 72.2, 60.0, 52.9, 63.5, 60.3, 55.6],
+                   [66.7, 61.0, 66.7, 60.9, 60.0, 68.4, 53.0, 58.0, 48.5, 48.5, 48.6], (51.7, 68.3, 58.2)),
+    }  # fmt: skip
+    for ps, rs, fs, total in table.values():
+        rows = [
+            Metrics(tp_pred=0, n_pred=0, tp_gt=0, n_gt=0, precision=p / 100, recall=r / 100, f1=f / 100)
+            for p, r, f in zip(ps, rs, fs, strict=True)
+        ]
+        mean = MeanMetrics.of(rows)
+        assert [round(100 * v, 1) for v in (mean.precision, mean.recall, mean.f1)] == list(total)
+
+
+def test_report_files_and_cli(tmp_path: Path, capsys) -> None:
+    run, gt = _scene(tmp_path, 81)
+    out = tmp_path / "report"
+    assert cli(["pipeline", "evaluate", str(run), "--gt", str(gt), "--out", str(out), "--voxel", "0.05"]) == 0
+    assert "P 100.0 R 100.0 F1 100.0" in capsys.readouterr().out
+    report = json.loads((out / "report.json").read_text())
+    assert report["totals"]["pooled"]["f1"] == 1.0 and report["scenes"][0]["source"]["reasoner"] == "cues"
+    assert "| gt | 100.0 | 100.0 | 100.0 | 1/1 | 1/1 |" in (out / "report.md").read_text()
+    assert list(csv.reader((out / "misses.csv").open()))[1:] == []
+    # a miss lands in misses.csv with its reason
+    run2, gt2 = _scene(tmp_path / "b", 82)
+    report2 = make_report([evaluate_scene(run2, gt2, voxel=V)])
+    write_report(report2, tmp_path / "r2")
+    rows = list(csv.DictReader((tmp_path / "r2" / "misses.csv").open()))
+    assert [(r["status"], r["reason"]) for r in rows] == [("fp", "no matching node"), ("fn", "no matching node")]
+
+
+def test_cli_exit_2_on_bad_input(tmp_path: Path, capsys) -> None:
+    run, gt = _scene(tmp_path, 81)
+    assert cli(["pipeline", "evaluate", str(tmp_path / "nope"), "--gt", str(gt)]) == 2
+    assert "not a run folder" in capsys.readouterr().err
+    assert cli(["pipeline", "evaluate", str(run), "--gt", str(gt), "--voxel", "0"]) == 2
+    assert cli(["pipeline", "evaluate", str(run), str(run), "--gt", str(gt), "--gt", str(gt), "--gt", str(gt)]) == 2
+    assert "2 runs but 3 --gt" in capsys.readouterr().err
+    (run / "trace.jsonl").write_text("{not json\n")
+    assert cli(["pipeline", "evaluate", str(run), "--gt", str(gt)]) == 2
+    assert "trace.jsonl: line 1: malformed JSON" in capsys.readouterr().err
+    (run / "trace.jsonl").unlink()
+    (gt / "pointclouds" / "instances" / "chair_0.ply").write_bytes(b"ply\nformat ascii 1.0\nend_header\n")
+    assert cli(["pipeline", "evaluate", str(run), "--gt", str(gt)]) == 2
+    assert "chair_0.ply" in capsys.readouterr().err
