@@ -44,7 +44,8 @@ def make_gt(root: Path, clouds: dict[str, np.ndarray], relations: list[Relation]
         write_cloud(root / "pointclouds" / "instances" / f"{entity}.ply", pts)
     write_model(root / "relationships.json", RelationshipsFile(scene_id=root.name, relationships=relations))
     if queries is not None:
-        write_model(root / "queries.json", QueriesFile(scene_id=root.name, queries=[Query(**q) for q in queries]))
+        file = QueriesFile(scene_id=root.name, queries=[Query(**q) for q in queries])
+        write_model(root / "queries.json", file)
     return root
 
 

@@ -138,14 +138,15 @@ def test_false_negative_reasons_from_the_trace(tmp_path: Path) -> None:
     trace = [
         {"frame": 3, "stage": "detect", "marks": [{"mark": 1, "node": "person_r", "class": "person"}]},
         {"frame": 4, "stage": "detect", "marks": [{"mark": 1, "node": "person_r", "class": "person"}]},
-        {"frame": 3, "stage": "solve", "person": "person_r", "phrase": "reading", "choice": None, "reason": "-"},
+        {"frame": 3, "stage": "solve", "person": "person_r", "phrase": "reading", "choice": None},
         {"frame": 4, "stage": "ungrounded", "items": [{"person": 1, "target": 9, "phrase": "cooking with"}]},
         consolidate(
             edge("person_r", "chair_r", "SIT", True, 5), edge("person_r", "tv_r", "SEE", False, 1, 2.0),
             edge("person_r", "lamp_r", "TOUCH", True, 3),
         ),
     ]  # fmt: skip
-    preds = [rel("person_r", "SIT", "chair_r"), rel("person_r", "TOUCH", "lamp_r"), rel("person_r", "SIT", "rug_r")]
+    preds = [rel("person_r", "SIT", "chair_r"), rel("person_r", "TOUCH", "lamp_r")]
+    preds.append(rel("person_r", "SIT", "rug_r"))
     run = make_run(tmp_path / "run", run_clouds, preds, trace=trace)
     s = evaluate_scene(run, gt, voxel=V)
     fn = {o.object: o.reason for o in s.outcomes if o.status == "fn"}
@@ -189,7 +190,8 @@ def test_spurious_and_kind_split(tmp_path: Path) -> None:
     s = evaluate_scene(run, gt, voxel=V)
     assert {o.reason for o in s.outcomes if o.status == "fp"} == {"wrong frame"}
     # recall by the ground truth's kind (both local), precision by the prediction's kind (both remote)
-    assert s.by_kind["local"].model_dump(include={"tp_gt", "n_gt", "n_pred"}) == {"tp_gt": 1, "n_gt": 2, "n_pred": 0}
+    local = s.by_kind["local"]
+    assert (local.tp_gt, local.n_gt, local.n_pred) == (1, 2, 0)
     assert s.by_kind["remote"].model_dump(include={"tp_pred", "n_pred", "n_gt"}) == {
         "tp_pred": 1, "n_pred": 2, "n_gt": 0,
     }  # fmt: skip
@@ -200,7 +202,8 @@ def test_totals_paper_style_and_pooled(tmp_path: Path) -> None:
     a = Metrics.of(1, 1, 1, 1)
     b = Metrics.of(1, 3, 1, 4)
     paper = MeanMetrics.of([a, b])
-    assert (paper.precision, paper.recall, paper.f1) == pytest.approx(((1 + 1 / 3) / 2, (1 + 1 / 4) / 2, (1 + 2 / 7) / 2))
+    expected = ((1 + 1 / 3) / 2, (1 + 1 / 4) / 2, (1 + 2 / 7) / 2)
+    assert (paper.precision, paper.recall, paper.f1) == pytest.approx(expected)
     pooled = a + b
     assert (pooled.precision, pooled.recall, pooled.f1) == pytest.approx((0.5, 0.4, 4 / 9))
 
@@ -241,7 +244,8 @@ def test_report_files_and_cli(tmp_path: Path, capsys) -> None:
     report2 = make_report([evaluate_scene(run2, gt2, voxel=V)])
     write_report(report2, tmp_path / "r2")
     rows = list(csv.DictReader((tmp_path / "r2" / "misses.csv").open()))
-    assert [(r["status"], r["reason"]) for r in rows] == [("fp", "no matching node"), ("fn", "no matching node")]
+    reasons = [(r["status"], r["reason"]) for r in rows]
+    assert reasons == [("fp", "no matching node"), ("fn", "no matching node")]
 
 
 def test_cli_exit_2_on_bad_input(tmp_path: Path, capsys) -> None:
@@ -249,7 +253,8 @@ def test_cli_exit_2_on_bad_input(tmp_path: Path, capsys) -> None:
     assert cli(["pipeline", "evaluate", str(tmp_path / "nope"), "--gt", str(gt)]) == 2
     assert "not a run folder" in capsys.readouterr().err
     assert cli(["pipeline", "evaluate", str(run), "--gt", str(gt), "--voxel", "0"]) == 2
-    assert cli(["pipeline", "evaluate", str(run), str(run), "--gt", str(gt), "--gt", str(gt), "--gt", str(gt)]) == 2
+    three = ["--gt", str(gt)] * 3
+    assert cli(["pipeline", "evaluate", str(run), str(run), *three]) == 2
     assert "2 runs but 3 --gt" in capsys.readouterr().err
     (run / "trace.jsonl").write_text("{not json\n")
     assert cli(["pipeline", "evaluate", str(run), "--gt", str(gt)]) == 2

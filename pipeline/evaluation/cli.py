@@ -56,7 +56,7 @@ def evaluate(
     voxel: float,
     iou_threshold: float,
 ) -> None:
-    """Score RUN's activity relations against DATASET's: P/R/F1, splits, confusion, every miss with its reason."""
+    """Score RUN's activity relations against DATASET's: P/R/F1, splits, confusion, misses with reasons."""
     from pipeline.evaluation.relations import evaluate_scene
     from pipeline.evaluation.report import make_report, write_report
     from pipeline.evaluation.runfolder import load_gt
@@ -70,7 +70,7 @@ def evaluate(
     ]
     ids = [s.scene_id for s in scenes]
     if len(set(ids)) != len(ids):
-        raise InputError(f"scene ids repeat across the runs ({', '.join(ids)}): each RUN must be another scene")
+        raise InputError(f"scene ids repeat across the runs ({', '.join(ids)}): give each scene once")
     report = make_report(scenes)
     out = out or runs[0] / "report"
     written = write_report(report, out)
