@@ -391,3 +391,28 @@ def test_helpers_read_retry_after_and_wrapped_json():
     assert extract_json('Answer: {"a": [1, 2]} done') == {"a": [1, 2]}
     with pytest.raises(json.JSONDecodeError):
         extract_json("no json at all")
+
+
+def test_connection_lost_after_the_first_answer_is_retried_not_fatal():
+    with ChatServer(default=schema_answer()) as running:
+        r = reasoner(running.url, max_retries=1)
+        assert r.call(solve()).ok
+    outcome = r.call(solve())  # the server is gone now
+    assert not outcome.ok and outcome.attempts == 2 and "connection error" in outcome.error
+
+
+def test_fallback_answers_follow_the_schema_in_the_prompt(server):
+    server.push(reject_json_schema())
+    server.default = schema_answer()  # reads the schema from the system prompt in JSON mode
+    outcome = reasoner(server.url).call(describe())
+    assert outcome.ok and outcome.value == S.Descriptions(people=[])
+
+
+def test_the_key_is_never_logged(server, monkeypatch, caplog):
+    import logging
+
+    monkeypatch.setenv("S3DSG_TEST_KEY", "sk-very-secret")
+    server.push(server_error(500), text("nope"), answer(CHOICE))
+    with caplog.at_level(logging.DEBUG):
+        assert reasoner(server.url, api_key_env="S3DSG_TEST_KEY").call(solve()).ok
+    assert caplog.records and "sk-very-secret" not in caplog.text
