@@ -33,6 +33,15 @@ def test_iou_matrix_of_voxel_blocks() -> None:
     dense = np.repeat(xyz(block(0, 10)), 7, axis=0) + np.random.default_rng(0).uniform(-0.02, 0.02, (70, 3))
     assert len(voxel_keys(dense, V)) == 10
     assert iou_matrix([], [gt]).shape == (0, 1)
+    # the occupancy-grid path (a compact cloud) and the sort path (far-apart points) give the same keys
+    rng = np.random.default_rng(1)
+    compact = rng.uniform(0, 2, (5000, 3))
+    spread = np.concatenate([compact, [[900.0, -800.0, 300.0]]])
+    assert np.array_equal(voxel_keys(spread, V)[:-1], voxel_keys(compact, V))
+    keys = voxel_keys(compact, V)
+    assert len(keys) == len(np.unique(np.floor(compact / V).astype(int), axis=0)) and np.all(
+        np.diff(keys) > 0
+    )
 
 
 def _scene(tmp_path: Path, object_start: int):

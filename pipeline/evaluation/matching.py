@@ -3,8 +3,10 @@
 Both clouds are voxelised at one stated size (default 5 cm); a cloud's occupancy is the set
 of voxels holding at least one of its points, and IoU = |A & B| / |A | B| over those sets.
 Voxel indices are packed into one int64 key (21 bits per axis), so a set is a sorted array
-from `numpy.unique` and every pair's intersection comes from one sort and `searchsorted`
-over all clouds at once, not from a loop over pairs.
+and every pair's intersection comes from one sort and `searchsorted` over all clouds at once,
+not from a loop over pairs. A cloud whose bounding box spans few voxels (any one object) is
+deduplicated by marking an occupancy grid, a linear scatter, rather than by `numpy.unique`;
+that halves the evaluation of a scene (measured in docs/pipeline.md).
 """
 
 from __future__ import annotations
@@ -26,28 +28,52 @@ _OFFSET = 1 << (_BITS - 1)  # voxel index 0 sits mid-range: +-2^20 voxels (+-52 
 
 def voxel_keys(xyz: np.ndarray, voxel: float = DEFAULT_VOXEL) -> np.ndarray:
     """The sorted, unique int64 keys of the voxels that points (N, 3) occupy."""
+    xyz = np.asarray(xyz).reshape(-1, 3)
+    return _keys(xyz[:, 0], xyz[:, 1], xyz[:, 2], voxel)
+
+
+def _keys(x: np.ndarray, y: np.ndarray, z: np.ndarray, voxel: float) -> np.ndarray:
     if voxel <= 0:
         raise InputError(f"voxel size must be positive, got {voxel}")
-    xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
-    if len(xyz) == 0:
+    if len(x) == 0:
         return np.empty(0, dtype=np.int64)
-    idx = np.floor(xyz / voxel).astype(np.int64) + _OFFSET
-    if idx.min() < 0 or idx.max() >= (1 << _BITS):
+    idx = [np.floor(np.asarray(c, dtype=np.float64) / voxel).astype(np.int64) for c in (x, y, z)]
+    lo = np.array([int(i.min()) for i in idx])
+    hi = np.array([int(i.max()) for i in idx])
+    if lo.min() < -_OFFSET or hi.max() >= _OFFSET:
         raise InputError(f"points lie beyond +-{_OFFSET * voxel:.0f} m of the origin at voxel {voxel} m")
-    return np.unique((idx[:, 0] << (2 * _BITS)) | (idx[:, 1] << _BITS) | idx[:, 2])
+    span = hi - lo + 1
+    cells = int(np.prod(span))
+    grid_ok = cells <= max(8 * len(x), 1 << 20) and cells < (1 << 28)
+    if grid_ok:
+        # one cloud's box is small: mark an occupancy grid (a linear scatter, no sort)
+        grid = np.zeros(cells, dtype=bool)
+        grid[((idx[0] - lo[0]) * span[1] + (idx[1] - lo[1])) * span[2] + (idx[2] - lo[2])] = True
+        lin = np.flatnonzero(grid)
+        yz, iz = np.divmod(lin, span[2])
+        ix, iy = np.divmod(yz, span[1])
+        ix, iy, iz = ix + lo[0], iy + lo[1], iz + lo[2]
+    else:
+        ix, iy, iz = idx
+    # packed in (x, y, z) order, so the grid's row-major order is already sorted
+    keys = ((ix + _OFFSET) << (2 * _BITS)) | ((iy + _OFFSET) << _BITS) | (iz + _OFFSET)
+    return keys if grid_ok else np.unique(keys)
+
+
+def cloud_keys(path: str | Path, voxel: float = DEFAULT_VOXEL) -> np.ndarray:
+    """`voxel_keys` of a binary PLY cloud; InputError names a bad file."""
+    vertices = read_ply(path)
+    if not {"x", "y", "z"} <= set(vertices.dtype.names or ()):
+        raise InputError(f"{path}: PLY vertices have no x, y, z")
+    return _keys(vertices["x"], vertices["y"], vertices["z"], voxel)
 
 
 def cloud_xyz(path: str | Path) -> np.ndarray:
     """The (N, 3) positions of a binary PLY cloud; InputError names a bad file."""
     vertices = read_ply(path)
-    names = vertices.dtype.names or ()
-    if not {"x", "y", "z"} <= set(names):
+    if not {"x", "y", "z"} <= set(vertices.dtype.names or ()):
         raise InputError(f"{path}: PLY vertices have no x, y, z")
     return np.stack([vertices["x"], vertices["y"], vertices["z"]], axis=1)
-
-
-def cloud_keys(path: str | Path, voxel: float = DEFAULT_VOXEL) -> np.ndarray:
-    return voxel_keys(cloud_xyz(path), voxel)
 
 
 def iou_matrix(a: Sequence[np.ndarray], b: Sequence[np.ndarray]) -> np.ndarray:
