@@ -1,9 +1,21 @@
-"""The robot's egocentric camera path: room to room through doors, with look-around sweeps.
+"""The robot's egocentric camera path: room to room through open doors, watching the people.
 
-The path runs through the walkable floor (furniture and people kept `CLEARANCE` away), stops
-at a viewpoint in every room with people, sweeps the view around there, and is sampled at
-even time steps (travel at `SPEED`, turning at `TURN_RATE`). A draw where someone is seen
-in too few frames is redrawn (validate, then resample).
+Where the robot goes and where it looks are planned apart:
+
+1. **Route**: a viewpoint in every room with people (in door order), joined by walkable paths
+   (A* on a 5 cm grid, pulled taut) that keep `CLEARANCE` from furniture and people and
+   `WALL_CLEARANCE` from walls and open door leaves. At each viewpoint the robot stops for a
+   few phases: watching the room's people, turning to each remote target (the TV, the other
+   talker) so that it shows in frames without its subject, and back. Travel runs at `SPEED`.
+2. **Timeline**: the route's time is spread evenly over the requested frames.
+3. **Gaze**: the yaw of every frame is chosen jointly by dynamic programming over yaw bins
+   (Viterbi), each step turning at most `TURN_RATE`; a frame's score rewards people and
+   activity targets in view (an estimate from their boxes, past no wall), the phase's remote
+   target without its subject, and furniture over bare walls, and penalises views whose
+   columns meet a surface nearer than `NEAR_M` (rays cast on the grid).
+
+A draw where someone is seen in too few frames is redrawn (validate, then resample). The
+planner reads the scene record: it is part of the generator, not of the pipeline.
 """
 
 from __future__ import annotations
@@ -11,22 +23,42 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
 
 from s3dsg.camera import CameraIntrinsics, CameraPose, Trajectory
 from s3dsg.scene import SceneRecord
+from synth.assets.procedural.structure import open_leaf_outline
 from synth.layout import InvalidDraw
 
 CELL = 0.05
 CLEARANCE = 0.28  # metres between the robot's centre and furniture or people (as synth.layout.validate)
-WALL_CLEARANCE = 0.22  # and walls: a 0.9 m door must still let it through
+WALL_CLEARANCE = 0.22  # and walls and door leaves: a 0.9 m door must still let it through
 SPEED = 0.4  # m/s
 TURN_RATE = math.radians(40)  # rad/s
 PITCH = math.radians(-12)  # looking slightly down, at seated and standing people alike
 MIN_FRAMES_SEEN = 3
 NOT_BLOCKING = {"rug", "door", "window", "floor", "ceiling", "wall"}
+STRUCTURE = {"door", "window", "floor", "ceiling", "wall"}
+
+# Gaze planning.
+YAW_BIN = math.radians(2.5)
+NEAR_M = 0.45  # a column whose surface is nearer counts as near (the limit checked is 0.4 m)
+NEAR_CAST_M = 0.8  # how far the near rays are cast
+NEAR_COLUMNS = 32  # columns sampled across the image for the near estimate
+NEAR_LIMIT = 0.3  # share of near columns above which a view is refused (unless all are worse)
+PERSON_PX = 2500.0  # estimated pixels at which a person counts as well in view
+CLUTTER_SHARE = 0.3  # estimated share of the image in furniture and people for a full clutter score
+W_ANY_PERSON, W_PERSON, W_ACTIVITY, W_CLUTTER, W_REMOTE = 3.0, 1.0, 0.5, 1.5, 6.0
+W_NEAR, W_TURN = 8.0, 0.3  # near columns; turning (per radian), so the view does not dither
+
+# Stops at each viewpoint (seconds).
+WATCH_S = 7.0  # watching the room's people on arrival
+WATCH_END_S = 4.0  # and again before leaving
+REMOTE_HOLD_S = 2.0  # holding a remote target in view without its subject
+MAX_REMOTE = 3  # remote targets turned to per room
 
 
 def plan_trajectory(record: SceneRecord, config, rng: np.random.Generator) -> Trajectory:
@@ -34,31 +66,45 @@ def plan_trajectory(record: SceneRecord, config, rng: np.random.Generator) -> Tr
     cam = config.camera
     intrinsics = CameraIntrinsics.from_fov(cam.width, cam.height, cam.hfov_deg)
     grid = Grid.of(record)
+    view = ViewModel(record, grid, intrinsics, cam.robot_height_m)
     best = None
     for _ in range(20):
-        keys = _keyframes(record, grid, rng)
-        poses = _sample(keys, cam.frames, cam.robot_height_m)
+        route = _route(record, grid, view, rng)
+        times, positions, phases = _timeline(route, cam.frames)
+        yaws = _gaze(view, positions, phases, times)
+        poses = [
+            camera_pose(np.array([x, y, cam.robot_height_m]), yaw, PITCH)
+            for (x, y), yaw in zip(positions, yaws, strict=True)
+        ]
         seen = _fewest_frames_seen(record, grid, poses, intrinsics)
         if best is None or seen > best[0]:
-            best = (seen, keys, poses)
+            best = (seen, times, poses)
         if seen >= frames_needed(cam.frames, len(record.humans)):
             break
-    seen, keys, poses = best
-    # A short sequence may not fit every sweep: keep the best draw as long as everyone shows.
+    seen, times, poses = best
+    # A short sequence may not fit every stop: keep the best draw as long as everyone shows.
     if seen < 1:
         raise InvalidDraw(f"no camera path of {cam.frames} frames sees every person")
-    timestep = keys[-1][3] / max(cam.frames - 1, 1)
     return Trajectory(
         intrinsics=intrinsics,
-        poses=[CameraPose.from_matrix(i, m, timestamp=round(i * timestep, 4)) for i, m in enumerate(poses)],
+        poses=[
+            CameraPose.from_matrix(i, m, timestamp=round(float(t), 4))
+            for i, (m, t) in enumerate(zip(poses, times, strict=True))
+        ],
     )
 
 
+# --- the floor grid ------------------------------------------------------------------------
+
+
 class Grid:
-    """The walkable floor as a boolean grid, plus the walls for line-of-sight tests."""
+    """The walkable floor as a boolean grid, plus the walls (and open door leaves) for line of
+    sight and the solid footprints of everything for the near-surface rays."""
 
     def __init__(self, walkable: np.ndarray, walls: np.ndarray, lo: np.ndarray) -> None:
         self.walkable, self.walls, self.lo = walkable, walls, lo
+        self.solid = walls  # set by `of`: walls, leaves and every footprint
+        self.clearance = np.zeros(walls.shape)  # metres from each cell to the nearest solid one
 
     @classmethod
     def of(cls, record: SceneRecord) -> Grid:
@@ -68,6 +114,7 @@ class Grid:
         floor = np.zeros(shape, bool)
         walls = np.zeros(shape, bool)
         blocked = np.zeros(shape, bool)
+        solid = np.zeros(shape, bool)
         g = cls(floor, walls, lo)
         for room in record.rooms:
             floor[g.box_cells(*room.lower, *room.upper)] = True
@@ -75,12 +122,12 @@ class Grid:
             fp = _footprint(obj)
             if obj.semantic_class == "wall":
                 walls[g.box_cells(*fp)] = True
-            elif (
-                obj.category != "structure" and obj.parent is None and obj.semantic_class not in NOT_BLOCKING
-            ):
-                blocked[g.box_cells(*fp)] = True
+            elif obj.category != "structure" and obj.semantic_class not in NOT_BLOCKING:
+                solid[g.box_cells(*fp)] = True
+                if obj.parent is None:
+                    blocked[g.box_cells(*fp)] = True
         for o in record.openings:
-            if o.kind == "door":  # the door leaf stands open: its gap is floor, not wall
+            if o.kind == "door":  # the doorway is floor, not wall
                 w = o.width / 2 - 0.05
                 x, y = o.center[0], o.center[1]
                 box = (
@@ -89,11 +136,16 @@ class Grid:
                     else (x - 0.2, y - w, x + 0.2, y + w)
                 )
                 walls[g.box_cells(*box)] = False
+        for door in (o for o in record.objects if o.semantic_class == "door"):
+            walls[g.box_cells(*door_leaf_footprint(door))] = True  # the leaf stands open beside it
         for person in record.humans:
             blocked[g.box_cells(*_footprint(person))] = True
+            solid[g.box_cells(*_footprint(person))] = True
         near_things = ndimage.binary_dilation(blocked, structure=_disk(CLEARANCE))
         near_walls = ndimage.binary_dilation(walls | ~floor, structure=_disk(WALL_CLEARANCE))
         g.walkable = floor & ~near_things & ~near_walls
+        g.solid = solid | walls | ~floor
+        g.clearance = ndimage.distance_transform_edt(~g.solid) * CELL
         return g
 
     def box_cells(self, x0: float, y0: float, x1: float, y1: float) -> tuple[slice, slice]:
@@ -108,11 +160,31 @@ class Grid:
     def point(self, c: tuple[int, int]) -> np.ndarray:
         return self.lo + (np.asarray(c, float) + 0.5) * CELL
 
+    def lookup(self, grid: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """`grid` at (..., 2) points; True (solid) beyond the grid."""
+        ij = np.floor((points - self.lo) / CELL).astype(int)
+        i, j = ij[..., 0], ij[..., 1]
+        inside = (i >= 0) & (i < grid.shape[0]) & (j >= 0) & (j < grid.shape[1])
+        out = np.ones(i.shape, bool)
+        out[inside] = grid[i[inside], j[inside]]
+        return out
+
     def segment_cells(self, a, b) -> tuple[np.ndarray, np.ndarray]:
-        """Cell indices (i, j) of points at most half a cell apart along the segment a-b (2D)."""
+        """Cell indices (i, j) of every cell the segment a-b (2D) passes through: one point between
+        each pair of successive grid-line crossings, so no cell it clips is missed."""
         a, b = np.asarray(a[:2], float), np.asarray(b[:2], float)
-        n = int(np.linalg.norm(b - a) / (CELL / 2)) + 2
-        t = np.linspace(0.0, 1.0, n)[:, None]
+        crossings = [np.array([0.0, 1.0])]
+        for axis in (0, 1):
+            span = b[axis] - a[axis]
+            if abs(span) < 1e-12:
+                continue
+            lines = self.lo[axis] + CELL * np.arange(
+                math.ceil((min(a[axis], b[axis]) - self.lo[axis]) / CELL),
+                math.floor((max(a[axis], b[axis]) - self.lo[axis]) / CELL) + 1,
+            )
+            crossings.append((lines - a[axis]) / span)
+        t = np.unique(np.clip(np.concatenate(crossings), 0.0, 1.0))
+        t = np.concatenate([[0.0], (t[:-1] + t[1:]) / 2, [1.0]])[:, None]
         cells = np.floor((a * (1 - t) + b * t - self.lo) / CELL).astype(int)
         return cells[:, 0], cells[:, 1]
 
@@ -121,6 +193,24 @@ class Grid:
         i, j = self.segment_cells(a, b)
         inside = (i >= 0) & (i < self.walls.shape[0]) & (j >= 0) & (j < self.walls.shape[1])
         return not self.walls[i[inside], j[inside]].any()
+
+    def clear_lines(self, a, targets: np.ndarray, stop_short: float = 0.15) -> np.ndarray:
+        """For (N, 2) targets, whether the segment from `a` to each passes no wall, its last
+        `stop_short` metres left out (a window or a wall TV sits in or on its wall)."""
+        a = np.asarray(a[:2], float)
+        d = np.asarray(targets, float)[:, :2] - a
+        length = np.linalg.norm(d, axis=1)
+        if len(d) == 0:
+            return np.zeros(0, bool)
+        n = int(length.max() / (CELL / 2)) + 2
+        t = np.linspace(0.0, 1.0, n)[:, None] * np.clip(1.0 - stop_short / np.maximum(length, 1e-9), 0.0, 1.0)
+        points = a + t[..., None] * d[None]  # (n, N, 2)
+        ij = np.floor((points - self.lo) / CELL).astype(int)
+        i, j = ij[..., 0], ij[..., 1]
+        inside = (i >= 0) & (i < self.walls.shape[0]) & (j >= 0) & (j < self.walls.shape[1])
+        hit = np.zeros(i.shape, bool)
+        hit[inside] = self.walls[i[inside], j[inside]]
+        return ~hit.any(axis=0)
 
     def walkable_line(self, a, b) -> bool:
         """Every cell on the segment a-b is walkable."""
@@ -158,6 +248,13 @@ class Grid:
         return [self.point(c) for c in reversed(cells)]
 
 
+def door_leaf_footprint(door) -> tuple[float, float, float, float]:
+    """World (x0, y0, x1, y1) bounds of a door's open leaf (`open_leaf_outline` in its pose)."""
+    pose = np.asarray(door.pose, float)
+    outline = open_leaf_outline(float(door.size[0])) @ pose[:2, :2].T + pose[:2, 3]
+    return (*outline.min(0), *outline.max(0))
+
+
 def _disk(radius_m: float) -> np.ndarray:
     r = math.ceil(radius_m / CELL)
     yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
@@ -169,24 +266,147 @@ def _footprint(entity) -> tuple[float, float, float, float]:
     return (*corners[:, :2].min(0), *corners[:, :2].max(0))
 
 
-def _viewpoint(record: SceneRecord, grid: Grid, room, rng) -> np.ndarray:
-    """A walkable spot in `room` 1.3-4 m from its people, seeing them past no wall."""
-    people = [np.asarray(h.state.head_position) for h in record.humans if room.contains_xy(*h.center[:2])]
+# --- what a view shows ---------------------------------------------------------------------
+
+
+@dataclass
+class ViewModel:
+    """Estimates, per camera position and yaw bin, of what the image shows: pixels of each
+    person and object (from their boxes, past no wall) and the share of near columns."""
+
+    record: SceneRecord
+    grid: Grid
+    intrinsics: CameraIntrinsics
+    height: float
+    ids: list[str] = field(init=False)
+    corners: np.ndarray = field(init=False)  # (N, 8, 3)
+    probes: np.ndarray = field(init=False)  # (N, 2, 2) points whose sight line decides visibility
+    is_person: np.ndarray = field(init=False)
+    bins: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        entities = [
+            *self.record.humans,
+            *(o for o in self.record.objects if o.semantic_class not in STRUCTURE),
+        ]
+        self.ids = [e.id for e in entities]
+        self.index = {eid: i for i, eid in enumerate(self.ids)}
+        self.corners = np.array([e.box.corners() for e in entities]).reshape(-1, 8, 3)
+        probes = []
+        for e in entities:
+            centre = np.asarray(e.box.center, float)[:2]
+            head = getattr(getattr(e, "state", None), "head_position", None)
+            probes.append([centre, np.asarray(head, float)[:2] if head is not None else centre])
+        self.probes = np.array(probes).reshape(-1, 2, 2)
+        self.is_person = np.array([i < len(self.record.humans) for i in range(len(entities))], bool)
+        self.bins = np.arange(0.0, 2 * math.pi, YAW_BIN)
+        k = self.intrinsics
+        self.half_h = math.atan(k.cx / k.fx)
+        self.half_v = math.atan(k.cy / k.fy)
+        self.columns = np.arctan((np.linspace(0.5, k.width - 0.5, NEAR_COLUMNS) - k.cx) / k.fx)
+
+    def pixels(self, position: np.ndarray) -> np.ndarray:
+        """(N, bins) estimated pixels of every entity seen from `position` at every yaw bin."""
+        rel = self.corners[..., :2] - position  # (N, 8, 2)
+        dist = np.linalg.norm(rel, axis=-1)
+        centre = self.corners[..., :2].mean(axis=1) - position
+        bearing = np.arctan2(centre[:, 1], centre[:, 0])
+        offsets = _wrap(np.arctan2(rel[..., 1], rel[..., 0]) - bearing[:, None])
+        lo, hi = bearing + offsets.min(1), bearing + offsets.max(1)
+        # The camera above an entity's footprint (a rug it stands on): all round.
+        inside = _inside_footprint(self.corners, position)
+        lo, hi = np.where(inside, -math.pi, lo), np.where(inside, math.pi, hi)
+        elevation = np.arctan2(self.corners[..., 2] - self.height, np.maximum(dist, 0.05))
+        elevation = np.where(inside[:, None], np.minimum(elevation, -math.pi / 2 + 0.01), elevation)
+        v_lo = np.maximum(elevation.min(1), PITCH - self.half_v)
+        v_hi = np.minimum(elevation.max(1), PITCH + self.half_v)
+        vertical = np.maximum(0.0, v_hi - v_lo)
+        start = _wrap(lo[:, None] - self.bins[None])  # (N, B), relative to each yaw
+        width = (hi - lo)[:, None]
+        horizontal = np.maximum(0.0, np.minimum(start + width, self.half_h) - np.maximum(start, -self.half_h))
+        sight = self.grid.clear_lines(position, self.probes[:, 0]) | self.grid.clear_lines(
+            position, self.probes[:, 1]
+        )
+        k = self.intrinsics
+        return horizontal * vertical[:, None] * k.fx * k.fy * sight[:, None]
+
+    def near_share(self, position: np.ndarray) -> np.ndarray:
+        """(bins,) share of image columns meeting a solid footprint nearer than NEAR_M."""
+        if self.grid.lookup(self.grid.clearance, position[None])[0] >= NEAR_M / math.cos(self.half_h) + CELL:
+            return np.zeros(len(self.bins))
+        angles = np.radians(np.arange(360.0))
+        steps = np.arange(CELL / 2, NEAR_CAST_M, CELL / 2)
+        rays = position + steps[:, None, None] * np.stack([np.cos(angles), np.sin(angles)], -1)[None]
+        hit = self.grid.lookup(self.grid.solid, rays)  # (steps, 360)
+        first = np.where(hit.any(0), steps[np.argmax(hit, axis=0)], np.inf)
+        column = self.bins[:, None] + self.columns[None]  # (B, C)
+        idx = np.round(np.degrees(column)).astype(int) % 360
+        forward = first[idx] * np.cos(self.columns)[None]
+        return (forward < NEAR_M).mean(axis=1)
+
+
+def _wrap(a):
+    return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
+
+
+def _inside_footprint(corners: np.ndarray, position: np.ndarray) -> np.ndarray:
+    xy = corners[..., :2]
+    return np.all((xy.min(1) - 0.05 <= position) & (position <= xy.max(1) + 0.05), axis=1)
+
+
+# --- the route -----------------------------------------------------------------------------
+
+
+@dataclass
+class Phase:
+    """What a stretch of the route is for: moving, watching a room's people, or showing a
+    remote target without its subjects."""
+
+    kind: str  # "move", "watch" or "remote"
+    room: str
+    target: str | None = None
+    subjects: tuple[str, ...] = ()
+
+
+@dataclass
+class Leg:
+    duration: float
+    points: list[np.ndarray]  # one point for a stop, the polyline for a move
+    phase: Phase
+
+
+def _people_in(record: SceneRecord, room) -> list:
+    return [h for h in record.humans if room.contains_xy(*h.center[:2])]
+
+
+def _viewpoint(record: SceneRecord, grid: Grid, view: ViewModel, room, rng) -> np.ndarray:
+    """A walkable spot in `room` 1.3-4 m from its people, seeing them all past no wall and in one
+    view where it can, with room around it."""
+    people = _people_in(record, room)
+    heads = np.array([np.asarray(h.state.head_position)[:2] for h in people]).reshape(-1, 2)
     box = grid.box_cells(*room.lower, *room.upper)
     cells = np.argwhere(grid.walkable[box])
     offset = np.array([box[0].start, box[1].start])
     if len(cells) == 0:
         raise InvalidDraw(f"{room.id} has no walkable floor for the robot")
-    picks = cells[rng.choice(len(cells), size=min(len(cells), 60), replace=False)]
+    picks = cells[rng.choice(len(cells), size=min(len(cells), 80), replace=False)]
     best, score = None, -math.inf
     for c in picks:
         p = grid.point(tuple(c + offset))
-        d = [np.linalg.norm(p - h[:2]) for h in people]
-        s = (
-            sum(1.0 for x in d if 1.3 <= x <= 4.0) - 0.2 * abs(np.mean(d) - 2.5)
-            if d
-            else -abs(np.linalg.norm(p - (np.asarray(room.lower) + np.asarray(room.upper)) / 2))
-        )
+        room_clear = float(grid.lookup(grid.clearance, p[None])[0])
+        if len(heads) == 0:
+            s = -float(np.linalg.norm(p - (np.asarray(room.lower) + np.asarray(room.upper)) / 2))
+        else:
+            d = np.linalg.norm(heads - p, axis=1)
+            sight = grid.clear_lines(p, heads, stop_short=0.0)
+            bearings = np.arctan2(heads[:, 1] - p[1], heads[:, 0] - p[0])
+            spread = float(np.ptp(np.unwrap(np.sort(bearings)))) if len(bearings) > 1 else 0.0
+            s = (
+                float(np.sum(sight & (d >= 1.3) & (d <= 4.0)))
+                + (1.0 if spread <= 2 * view.half_h - math.radians(10) else 0.0)
+                + 0.5 * min(room_clear, 0.8)
+                - 0.2 * abs(float(d.mean()) - 2.5)
+            )
         if s > score:
             best, score = p, s
     return best
@@ -206,48 +426,73 @@ def _rooms_in_door_order(record: SceneRecord, first) -> list:
     return order
 
 
-def _keyframes(record: SceneRecord, grid: Grid, rng) -> list[tuple[float, float, float, float]]:
-    """(x, y, yaw, time) keyframes: travel between viewpoints, sweeps at each."""
-    occupied = [r for r in record.rooms if any(r.contains_xy(*h.center[:2]) for h in record.humans)]
+def _remote_groups(record: SceneRecord, rooms) -> dict[str, list[tuple[str, tuple[str, ...]]]]:
+    """Per visited room, (target, its remote subjects) for remote targets to show without them:
+    at the room holding the target, else at the subject's room."""
+    groups: dict[str, dict[str, set[str]]] = {}
+    visited = {r.id: r for r in rooms}
+    for rel in record.relationships:
+        if rel.kind != "remote":
+            continue
+        target = record.entity(rel.object)
+        if getattr(target, "semantic_class", "") in ("floor", "wall", "ceiling"):
+            continue
+        x, y = target.box.center[0], target.box.center[1]
+        home = next((r for r in rooms if r.contains_xy(x, y)), None)
+        if home is None:
+            subject = record.entity(rel.subject)
+            home = next((r for r in rooms if r.contains_xy(*subject.center[:2])), None)
+        if home is None or home.id not in visited:
+            continue
+        groups.setdefault(home.id, {}).setdefault(rel.object, set()).add(rel.subject)
+    return {
+        rid: [(t, tuple(sorted(s))) for t, s in sorted(targets.items())][:MAX_REMOTE]
+        for rid, targets in groups.items()
+    }
+
+
+def _route(record: SceneRecord, grid: Grid, view: ViewModel, rng) -> list[Leg]:
+    """Stops at a viewpoint in every room with people (door order), and the walks between."""
+    occupied = [r for r in record.rooms if _people_in(record, r)]
     start_room = occupied[0] if occupied else record.rooms[0]
     rooms = [r for r in _rooms_in_door_order(record, start_room) if r in occupied] or [start_room]
-    keys: list[tuple[float, float, float, float]] = []
-    t = 0.0
+    remote = _remote_groups(record, rooms)
+    legs: list[Leg] = []
     here = None
     for room in rooms:
-        spot = _viewpoint(record, grid, room, rng)
+        spot = _viewpoint(record, grid, view, room, rng)
         if here is not None:
             route = _smooth(grid, grid.path(here, spot))
-            for a, b in itertools.pairwise(route):
-                yaw = math.atan2(b[1] - a[1], b[0] - a[0])
-                t = _turn_to(keys, yaw, t)
-                t += float(np.linalg.norm(b - a)) / SPEED
-                keys.append((float(b[0]), float(b[1]), keys[-1][2], t))  # keep the unwrapped yaw
-        people = [np.asarray(h.center) for h in record.humans if room.contains_xy(*h.center[:2])]
-        centre = np.mean(people, axis=0)[:2] if people else (np.asarray(room.lower) + room.upper) / 2
-        facing = math.atan2(centre[1] - spot[1], centre[0] - spot[0])
-        if not keys:
-            keys.append((float(spot[0]), float(spot[1]), facing, 0.0))
-        t = _turn_to(keys, facing, t)
-        # Look around: past the people to either side, so targets across the room come into view
-        # in frames without the person who looks at them.
-        span = math.radians(rng.uniform(100, 150))
-        for yaw in (facing - span, facing + span, facing):
-            t = _turn_to(keys, yaw, t, dwell=0.6)
+            length = float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(route)))
+            legs.append(Leg(length / SPEED, route, Phase("move", room.id)))
+        legs.extend(_stops(view, spot, room.id, remote.get(room.id, [])))
         here = spot
-    if len(keys) == 1:
-        keys.append((*keys[0][:3], 1.0))
-    return keys
+    return legs
 
 
-def _turn_to(keys, yaw: float, t: float, dwell: float = 0.0) -> float:
-    if not keys:
-        return t
-    x, y, last, _ = keys[-1]
-    delta = (yaw - last + math.pi) % (2 * math.pi) - math.pi
-    t += abs(delta) / TURN_RATE + dwell
-    keys.append((x, y, last + delta, t))
-    return t
+def _stops(view: ViewModel, spot: np.ndarray, room: str, remote) -> list[Leg]:
+    """Watch, turn to each remote target that can be framed without its subjects, watch again;
+    each stop long enough for the turn to it."""
+    watch = Phase("watch", room)
+    scores = _frame_scores(view, spot, watch)
+    yaw = float(view.bins[int(np.argmax(scores))])
+    legs = [Leg(WATCH_S, [spot], watch)]
+    for target, subjects in remote:
+        phase = Phase("remote", room, target, subjects)
+        shown = _remote_score(view, view.pixels(spot), phase)
+        if shown.max() <= 0:
+            continue  # from here it never shows without its subject
+        to = float(view.bins[int(np.argmax(shown))])
+        legs.append(Leg(abs(float(_wrap(to - yaw))) / TURN_RATE + REMOTE_HOLD_S, [spot], phase))
+        yaw = to
+    legs.append(
+        Leg(
+            abs(float(_wrap(float(view.bins[int(np.argmax(scores))]) - yaw))) / TURN_RATE + WATCH_END_S,
+            [spot],
+            watch,
+        )
+    )
+    return legs
 
 
 def _smooth(grid: Grid, points: list[np.ndarray]) -> list[np.ndarray]:
@@ -264,15 +509,84 @@ def _smooth(grid: Grid, points: list[np.ndarray]) -> list[np.ndarray]:
     return kept
 
 
-def _sample(keys, frames: int, height: float) -> list[np.ndarray]:
-    """Poses at `frames` even time steps, interpolating position and yaw between keyframes."""
-    times = np.array([k[3] for k in keys])
-    xs, ys, yaws = (np.array([k[i] for k in keys]) for i in range(3))
-    out = []
-    for t in np.linspace(0.0, times[-1], frames):
-        x, y, yaw = np.interp(t, times, xs), np.interp(t, times, ys), np.interp(t, times, yaws)
-        out.append(camera_pose(np.array([x, y, height]), float(yaw), PITCH))
-    return out
+def _timeline(legs: list[Leg], frames: int) -> tuple[np.ndarray, list[np.ndarray], list[Phase]]:
+    """Frame times spread evenly over the legs, with each frame's position and phase."""
+    ends = np.cumsum([leg.duration for leg in legs])
+    total = float(ends[-1]) if len(ends) and ends[-1] > 0 else 1.0
+    times = np.linspace(0.0, total, frames) if frames > 1 else np.zeros(1)
+    positions, phases = [], []
+    for t in times:
+        k = min(int(np.searchsorted(ends, t, side="right")), len(legs) - 1)
+        leg = legs[k]
+        into = float(t - (ends[k] - leg.duration))
+        positions.append(_along(leg.points, into * SPEED) if leg.phase.kind == "move" else leg.points[0])
+        phases.append(leg.phase)
+    return times, positions, phases
+
+
+def _along(points: list[np.ndarray], distance: float) -> np.ndarray:
+    for a, b in itertools.pairwise(points):
+        step = float(np.linalg.norm(b - a))
+        if distance <= step:
+            return a + (b - a) * (distance / max(step, 1e-12))
+        distance -= step
+    return points[-1]
+
+
+# --- where it looks ------------------------------------------------------------------------
+
+
+def _remote_score(view: ViewModel, pixels: np.ndarray, phase: Phase) -> np.ndarray:
+    """(bins,) 1 where the phase's target is well in view and none of its subjects at all."""
+    shown = np.minimum(1.0, pixels[view.index[phase.target]] / PERSON_PX) >= 0.6
+    for s in phase.subjects:
+        shown &= pixels[view.index[s]] <= 0.0
+    return shown.astype(float)
+
+
+def _frame_scores(view: ViewModel, position: np.ndarray, phase: Phase) -> np.ndarray:
+    """(bins,) how good each yaw is for this frame."""
+    px = view.pixels(position)
+    people = np.minimum(1.0, px[view.is_person] / PERSON_PX)
+    k = view.intrinsics
+    clutter = np.minimum(1.0, px.sum(0) / (CLUTTER_SHARE * k.width * k.height))
+    score = W_ANY_PERSON * people.max(0, initial=0.0) + W_PERSON * people.sum(0) + W_CLUTTER * clutter
+    activity = [view.index[r.object] for r in view.record.relationships if r.object in view.index]
+    if activity:
+        score += W_ACTIVITY * np.minimum(1.0, px[sorted(set(activity))] / PERSON_PX).max(0)
+    if phase.kind == "remote":
+        score += W_REMOTE * _remote_score(view, px, phase)
+    near = view.near_share(position)
+    score -= W_NEAR * np.maximum(0.0, near - 0.1)
+    score[near > NEAR_LIMIT] -= 100.0  # refused, unless every yaw is
+    return score
+
+
+def _gaze(view: ViewModel, positions: list[np.ndarray], phases: list[Phase], times: np.ndarray) -> np.ndarray:
+    """The yaw of every frame: the best-scoring sequence that turns at most TURN_RATE."""
+    scores = np.array([_frame_scores(view, p, ph) for p, ph in zip(positions, phases, strict=True)])
+    dt = float(times[1] - times[0]) if len(times) > 1 else 1.0
+    reach = math.floor(TURN_RATE * dt / YAW_BIN + 1e-9)
+    bins = len(view.bins)
+    reach = min(reach, bins // 2)
+    offsets = np.arange(-reach, reach + 1)
+    turn_cost = W_TURN * np.abs(offsets) * YAW_BIN
+    value = scores[0].copy()
+    back = np.zeros(scores.shape, int)
+    columns = np.arange(bins)
+    for f in range(1, len(scores)):
+        candidates = np.stack([np.roll(value, -d) for d in offsets]) - turn_cost[:, None]
+        pick = np.argmax(candidates, axis=0)
+        back[f] = (columns + offsets[pick]) % bins
+        value = candidates[pick, columns] + scores[f]
+    path = [int(np.argmax(value))]
+    for f in range(len(scores) - 1, 0, -1):
+        path.append(int(back[f, path[-1]]))
+    yaws = view.bins[np.array(path[::-1])]
+    return np.unwrap(yaws)
+
+
+# --- poses and checks ----------------------------------------------------------------------
 
 
 def camera_pose(position: np.ndarray, yaw: float, pitch: float) -> np.ndarray:

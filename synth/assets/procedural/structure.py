@@ -7,11 +7,12 @@ import itertools
 import numpy as np
 
 from synth.assets.procedural.base import AssetGeometry, GenParams, anchor, register
-from synth.assets.procedural.shapes import Parts, box, cylinder, rod, transformed
+from synth.assets.procedural.shapes import Parts, box, cylinder, rod, rotation_about, transformed
 from synth.assets.textures import CHROME, GLASS, plain, wood
 
 VIEW_DISTANCE = 0.6  # m in front of a window where someone stands to look out
 STAND_DISTANCE = 0.5  # m either side of a door
+DOOR_OPEN_DEG = 90.0  # doors stand open, the leaf square to the wall, so the robot and the view pass
 
 
 @register("window", frame_width=(0.045, 0.07), mullions=-1.0)
@@ -45,7 +46,8 @@ def window(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeo
 
 @register("door", frame_width=(0.05, 0.08), leaf_thickness=(0.035, 0.045), panels=2.0)
 def door(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeometry:
-    """A closed door: jambs and head, a leaf with raised panels, a lever handle on each side."""
+    """An open door: jambs and head, and a leaf with raised panels and a lever handle on each side,
+    swung `DOOR_OPEN_DEG` on its hinge at the -X jamb into the +Y side (see `open_leaf_outline`)."""
     w, d, h = size
     pal = p.palette
     frame = plain("door_frame", pal.frame)
@@ -58,33 +60,52 @@ def door(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeome
         box((w / 2 - fw, -d / 2, 0.0), (w / 2, d / 2, h)),
     )
     parts.add(frame, box((-w / 2 + fw, -d / 2, h - fw), (w / 2 - fw, d / 2, h)))
+    # The leaf is built shut in the frame, then swung about its hinge as one piece.
     lx0, lx1, lz0, lz1 = -w / 2 + fw + 0.003, w / 2 - fw - 0.003, 0.008, h - fw - 0.003
-    parts.add(leaf_surface, box((lx0, -lt / 2, lz0), (lx1, lt / 2, lz1)))
+    swing = rotation_about((0.0, 0.0, 1.0), np.radians(DOOR_OPEN_DEG), (lx0, lt / 2, 0.0))
+    leaf = [box((lx0, -lt / 2, lz0), (lx1, lt / 2, lz1))]
     rows = max(1, p.count("panels"))
     zs = np.linspace(lz0 + 0.12, lz1 - 0.12, rows + 1)
     for sy in (-1, 1):
         y0, y1 = sorted((sy * lt / 2, sy * (lt / 2 + 0.006)))
         for z0, z1 in itertools.pairwise(zs):
-            parts.add(leaf_surface, box((lx0 + 0.1, y0, z0 + 0.05), (lx1 - 0.1, y1, z1 - 0.05)))
+            leaf.append(box((lx0 + 0.1, y0, z0 + 0.05), (lx1 - 0.1, y1, z1 - 0.05)))
+    parts.add(leaf_surface, *(transformed(m, swing) for m in leaf))
     handle = plain("handle", CHROME)
     hx, hz = lx1 - 0.07, 1.0
     reach = min(0.06, d / 2 - lt / 2 - 0.012)  # the lever is 10 mm thick beyond it
     for sy in (-1, 1):
-        parts.add(handle, rod((hx, sy * lt / 2, hz), (hx, sy * (lt / 2 + reach), hz), 0.009, 10))
-        parts.add(handle, transformed(cylinder((0, 0), -0.004, 0.004, 0.028, 16), _face(sy, hx, lt, hz)))
-        parts.add(
-            handle,
+        levers = [
+            rod((hx, sy * lt / 2, hz), (hx, sy * (lt / 2 + reach), hz), 0.009, 10),
+            transformed(cylinder((0, 0), -0.004, 0.004, 0.028, 16), _face(sy, hx, lt, hz)),
             box(
                 (hx - 0.12, sy * (lt / 2 + reach) - 0.01, hz - 0.009),
                 (hx, sy * (lt / 2 + reach) + 0.01, hz + 0.009),
             ),
-        )
+        ]
+        parts.add(handle, *(transformed(m, swing) for m in levers))
+    grip = swing @ np.array([hx, lt / 2 + reach, hz, 1.0])
     anchors = [
         anchor("stand", (0.0, STAND_DISTANCE + d / 2, 0.0), (0, -1, 0)),
         anchor("stand", (0.0, -STAND_DISTANCE - d / 2, 0.0), (0, 1, 0)),
-        anchor("use", (hx, lt / 2 + reach, hz), (0, -1, 0)),
+        anchor("use", tuple(float(v) for v in grip[:3]), (1, 0, 0)),
     ]
     return parts.geometry(size, anchors)
+
+
+def open_leaf_outline(width: float) -> np.ndarray:
+    """(4, 2) corners, in the door's frame, of a rectangle holding its open leaf and handles.
+
+    For a door `width` wide with middling frame and leaf (the jamb and leaf sizes vary by a
+    few centimetres, which a planner's clearance covers): the robot's planner blocks it, so
+    the walked path keeps clear of the leaf the renders and the USD stage show."""
+    fw, lt, half = 0.065, 0.04, 0.095  # half: the leaf's faces plus the levers beyond them
+    lx0, lx1 = -width / 2 + fw + 0.003, width / 2 - fw - 0.003
+    a = np.radians(DOOR_OPEN_DEG)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    hinge = np.array([lx0, lt / 2])
+    shut = np.array([[lx0, -half], [lx1, -half], [lx1, half], [lx0, half]])
+    return (shut - hinge) @ rot.T + hinge
 
 
 def _face(sy: int, x: float, lt: float, z: float) -> np.ndarray:
