@@ -211,6 +211,23 @@ def test_file_heads(root: Path, tmp_path: Path) -> None:
         make_head_source("file", ds, heads_dir=tmp_path / "nowhere")
 
 
+def test_rotation_from_an_estimator() -> None:
+    from pipeline.heads.file import rotation_from_forward, sixdrepnet_forward
+
+    frontal = sixdrepnet_forward(np.eye(3))  # 6DRepNet360's identity: a face looking at the camera
+    assert frontal == (0.0, -0.0, -1.0)
+    r = np.array(rotation_from_forward(frontal))
+    # facing the camera: gaze -z, the person's right is the image's left, head-down is image-down
+    np.testing.assert_allclose(r, [[-1, 0, 0], [0, 1, 0], [0, 0, -1]], atol=1e-12)
+    turned = np.array(rotation_from_forward((0.6, 0.0, -0.8)))
+    np.testing.assert_allclose(turned[:, 2], [0.6, 0.0, -0.8])
+    assert np.linalg.det(turned) == pytest.approx(1.0) and turned[1, 1] == pytest.approx(1.0)
+    # the same convention as the render step's oracle: a level head's frame, seen by a level camera
+    world = head_frame_world(np.array([0.0, -1.0, 0.0]))  # facing world -y
+    camera = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # looking along world +y
+    np.testing.assert_allclose(camera.T @ world, rotation_from_forward(camera.T @ world[:, 2]), atol=1e-12)
+
+
 # -- the restricted unpickler ------------------------------------------------------------------
 
 
@@ -306,12 +323,14 @@ def _same(a, b) -> None:
         np.testing.assert_array_equal(x.mask, y.mask)
 
 
-def test_replica_gt_detections_match_the_oracle(root: Path) -> None:
+def test_replica_gt_detections_match_the_oracle(root: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import pipeline.detections.conceptgraphs as cg
+
     ds = RobotDataset(root)
     oracle = make_detector("oracle", ds)
     gsa = make_detector("conceptgraphs", ds)  # finds exports/replica/<scene>/gsa_detections_gt
     assert gsa.folder.parent == root / "exports" / "replica" / ds.scene_id
-    classes = {b.name for b in BOXES if b.name not in ("wall", "floor")}
+    classes = {b.name for b in BOXES if b.name not in cg.BACKGROUND_CLASSES}
     seen = set()
     for frame in ds.frames:
         found = gsa.detect(frame)
@@ -321,6 +340,8 @@ def test_replica_gt_detections_match_the_oracle(root: Path) -> None:
             ys, xs = np.nonzero(d.mask)
             assert d.xyxy == (xs.min(), ys.min(), xs.max(), ys.max())  # ConceptGraphs' inclusive box
     assert seen == classes  # every object and the person, without the background
+    monkeypatch.setattr(cg, "BACKGROUND_CLASSES", frozenset({"wall"}))
+    assert "wall" not in {d.class_name for d in make_detector("conceptgraphs", ds).detect(0)}
     everything = make_detector("conceptgraphs", ds, include_background=True)
     assert "wall" in {d.class_name for d in everything.detect(0)}
 
@@ -392,13 +413,14 @@ def test_import_conceptgraphs_map(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
         _cg_object(["3d printer"], (4.0, 0.0, 0.8), 10, rng),
     ]
     wall = _cg_object(["wall"], (0.0, 0.0, 1.3), 60, rng)
-    saved = {"objects": objects, "bg_objects": [wall], "cfg": config, "class_names": ["sofa"],
+    ceiling = _cg_object(["ceiling"], (0.0, 0.0, 2.6), 60, rng)
+    saved = {"objects": objects, "bg_objects": [wall, ceiling], "cfg": config, "class_names": ["sofa"],
              "class_colors": {"0": [0.1, 0.2, 0.3]}}  # fmt: skip
     path = tmp_path / "pcd_saves" / "full_pcd_ram_withbg_allclasses_overlap_maskconf0.25.pkl.gz"
     path.parent.mkdir()
     path.write_bytes(gzip.compress(pickle.dumps(saved)))
     out = tmp_path / "map" / "map.json"
-    result = import_conceptgraphs_map(path, out, "scene_x")
+    result = import_conceptgraphs_map(path, out, "scene_x", include_background=False)
     assert [n.id for n in result.nodes] == ["sofa_1", "power_outlet_1", "sofa_2", "c_3d_printer_1"]
     assert [n.class_name for n in result.nodes] == ["sofa", "power outlet", "sofa", "3d printer"]
     assert result.voxel_size == 0.05 and result.source == "conceptgraphs" and result.scene_id == "scene_x"
@@ -417,8 +439,8 @@ def test_import_conceptgraphs_map(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
         cloud["red"], np.rint(objects[0]["pcd_color_np"][:, 0] * 255).astype(np.uint8)
     )
     assert set(cloud["instance"].tolist()) == {1}
-    with_bg = import_conceptgraphs_map(path, tmp_path / "bg" / "map.json", "scene_x", include_background=True)
-    assert with_bg.nodes[-1].id == "wall_1"
+    with_bg = import_conceptgraphs_map(path, tmp_path / "bg" / "map.json", "scene_x")  # no ceiling
+    assert [n.id for n in with_bg.nodes][4:] == ["wall_1"]
     path.write_bytes(gzip.compress(pickle.dumps({"objects": "nope"})))
     with pytest.raises(InputError, match="'objects' is a str"):
         import_conceptgraphs_map(path, out, "scene_x")

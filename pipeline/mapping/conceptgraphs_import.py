@@ -7,9 +7,10 @@ entry per merged detection: the most frequent is the class, ties to the first se
 `num_detections`, `image_idx`, `conf`, ... Each becomes a `MapNode` with id `<class>_<k>`
 (the class made a valid entity id, k counting from 1 per class in file order), its points in
 `map_clouds/<id>.ply` (`s3dsg.ply.CLOUD_DTYPE`; `instance` = the node's position in the map,
-from 1) and the axis-aligned box of its points (of `bbox_np` when it has none). People and,
-unless asked for, the background objects (`bg_objects`: wall, floor, ceiling) are left out:
-the map is the 3DSG without humans. `image_idx` entries are ConceptGraphs' frame indexes and
+from 1) and the axis-aligned box of its points (of `bbox_np` when it has none). The background
+objects (`bg_objects`: walls, floors, ...) are kept unless asked otherwise, as the fused map keeps
+them; people and the classes the oracle detector leaves out (`BACKGROUND_CLASSES`: ceilings) are
+left out: the map is the 3DSG without humans. `image_idx` entries are ConceptGraphs' frame indexes and
 are kept as the node's `frames`.
 """
 
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.detections.base import is_person
+from pipeline.detections.oracle import BACKGROUND_CLASSES
 from pipeline.mapping.objectmap import MAP_CLOUDS, MapNode, ObjectMap
 from pipeline.safe_pickle import config_value, load_pickle_gz
 from s3dsg.errors import InputError
@@ -110,7 +112,7 @@ def _voxel_size(cfg: Any) -> float:
 
 
 def import_conceptgraphs_map(
-    pkl_gz_path: str | Path, out_map_json: str | Path, scene_id: str, include_background: bool = False
+    pkl_gz_path: str | Path, out_map_json: str | Path, scene_id: str, include_background: bool = True
 ) -> ObjectMap:
     """Read a ConceptGraphs saved map and write it as `out_map_json` with its node clouds."""
     path = Path(pkl_gz_path)
@@ -133,7 +135,7 @@ def import_conceptgraphs_map(
             if not isinstance(obj, dict):
                 raise InputError(f"{where}: expected a dict, found {type(obj).__name__}")
             class_name = majority_class(obj.get("class_name"), where)
-            if is_person(class_name):
+            if is_person(class_name) or class_name.strip().lower() in BACKGROUND_CLASSES:
                 continue
             points = _points(obj, "pcd_np", where)
             corners = _points(obj, "bbox_np", where)
