@@ -24,10 +24,16 @@ def _posture(states: Counter | None) -> str:
 
 def build_graph(scene_id: str, model, edges, states: dict[str, Counter]) -> SocialSceneGraph:
     objects = [
-        ObjectNode(id=n.id, instance_id=i + 1, class_name=n.class_name, semantic_class=n.class_name,
-                   box=n.box, point_cloud=CLOUDS.format(node=n.id))
+        ObjectNode(
+            id=n.id,
+            instance_id=i + 1,
+            class_name=n.class_name,
+            semantic_class=n.class_name,
+            box=n.box,
+            point_cloud=CLOUDS.format(node=n.id),
+        )
         for i, n in enumerate(model.object_map.nodes)
-    ]  # fmt: skip
+    ]
     humans = []
     for j, person in enumerate(model.people):
         head = model.head_position(person.id)
@@ -36,8 +42,15 @@ def build_graph(scene_id: str, model, edges, states: dict[str, Counter]) -> Soci
             head_position=tuple(float(v) for v in head),
             gaze_direction=tuple(float(v) for v in model.gaze(person.id)),
         )
-        humans.append(HumanNode(id=person.id, instance_id=len(objects) + j + 1, box=person.box,
-                                point_cloud=CLOUDS.format(node=person.id), state=state))  # fmt: skip
+        humans.append(
+            HumanNode(
+                id=person.id,
+                instance_id=len(objects) + j + 1,
+                box=person.box,
+                point_cloud=CLOUDS.format(node=person.id),
+                state=state,
+            )
+        )
     anchors = {n.id: np.asarray(n.box.center, float) for n in objects}
     anchors |= {h.id: np.asarray(h.state.head_position, float) for h in humans}
     activity = []
@@ -45,8 +58,16 @@ def build_graph(scene_id: str, model, edges, states: dict[str, Counter]) -> Soci
         if not e.kept or e.subject not in anchors or e.object not in anchors:
             continue
         distance = float(np.linalg.norm(anchors[e.subject] - anchors[e.object]))
-        activity.append(Relation(subject=e.subject, frame=e.frame, object=e.object, kind=relation_kind(e.frame, distance),
-                                 phrase=e.phrase[:200], count=e.count))  # fmt: skip
+        activity.append(
+            Relation(
+                subject=e.subject,
+                frame=e.frame,
+                object=e.object,
+                kind=relation_kind(e.frame, distance),
+                phrase=e.phrase[:200],
+                count=e.count,
+            )
+        )
     return SocialSceneGraph(scene_id=scene_id, objects=objects, humans=humans, activity_edges=activity)
 
 
@@ -66,8 +87,12 @@ def write_clouds(out: Path, model) -> None:
         return encode_ply(arr)
 
     for i, node in enumerate(model.object_map.nodes):
-        atomic_write_bytes(out / CLOUDS.format(node=node.id), cloud(node_cloud(model.map_path, node), None, i + 1))
+        atomic_write_bytes(
+            out / CLOUDS.format(node=node.id), cloud(node_cloud(model.map_path, node), None, i + 1)
+        )
     base = len(model.object_map.nodes)
     for j, person in enumerate(model.people):
         pts = np.asarray(person.points, float)
-        atomic_write_bytes(out / CLOUDS.format(node=person.id), cloud(pts, getattr(person, "colors", None), base + j + 1))
+        atomic_write_bytes(
+            out / CLOUDS.format(node=person.id), cloud(pts, getattr(person, "colors", None), base + j + 1)
+        )

@@ -47,13 +47,21 @@ class _Frame:
         o.cached += outcome.cached
         o.prompt_tokens += outcome.prompt_tokens
         o.completion_tokens += outcome.completion_tokens
-        o.trace.append({
-            "frame": self.fp.frame, "stage": call.task, "ok": outcome.ok, "error": outcome.error,
-            "latency_s": round(outcome.latency_s, 4), "cached": outcome.cached, "attempts": outcome.attempts,
-            "prompt_tokens": outcome.prompt_tokens, "completion_tokens": outcome.completion_tokens,
-            "variables": {k: v for k, v in call.variables.items() if k not in ("glossary",)},
-            "answer": outcome.value.model_dump() if outcome.value is not None else None,
-        })  # fmt: skip
+        o.trace.append(
+            {
+                "frame": self.fp.frame,
+                "stage": call.task,
+                "ok": outcome.ok,
+                "error": outcome.error,
+                "latency_s": round(outcome.latency_s, 4),
+                "cached": outcome.cached,
+                "attempts": outcome.attempts,
+                "prompt_tokens": outcome.prompt_tokens,
+                "completion_tokens": outcome.completion_tokens,
+                "variables": {k: v for k, v in call.variables.items() if k not in ("glossary",)},
+                "answer": outcome.value.model_dump() if outcome.value is not None else None,
+            }
+        )
         return outcome
 
     def record(self, stage: str, **fields) -> None:
@@ -61,7 +69,9 @@ class _Frame:
 
     def done(self, observations: list[Observation]):
         self.out.observations = observations
-        self.out.pipeline_s = time.perf_counter() - self.start - self.out.reasoner_s + sum(self.fp.seconds.values())
+        self.out.pipeline_s = (
+            time.perf_counter() - self.start - self.out.reasoner_s + sum(self.fp.seconds.values())
+        )
         return self.out
 
 
@@ -97,7 +107,9 @@ def reason(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, *,
     return f.done(observations)
 
 
-def _solve_remote(f: _Frame, model, reasoner, fp, config: RunConfig, remote, descriptions) -> list[Observation]:
+def _solve_remote(
+    f: _Frame, model, reasoner, fp, config: RunConfig, remote, descriptions
+) -> list[Observation]:
     from pipeline.run import person_cues, solve_context
 
     if not remote:
@@ -117,19 +129,38 @@ def _solve_remote(f: _Frame, model, reasoner, fp, config: RunConfig, remote, des
         if cue.node not in seen_cache:
             others = [e for e in model.entities if e.id != cue.node]
             seen_cache[cue.node] = visible_entities(cue.head, others, config.context)
-            f.record("context", person=cue.node, visible=[
-                {"entity": v.entity, "class": v.class_name, "visibility": round(v.visibility, 3),
-                 "distance": round(v.distance, 3), "bearing_deg": round(v.bearing_deg, 1)}
-                for v in seen_cache[cue.node] if v.visibility >= config.context.min_visibility
-            ])  # fmt: skip
+            f.record(
+                "context",
+                person=cue.node,
+                visible=[
+                    {
+                        "entity": v.entity,
+                        "class": v.class_name,
+                        "visibility": round(v.visibility, 3),
+                        "distance": round(v.distance, 3),
+                        "bearing_deg": round(v.bearing_deg, 1),
+                    }
+                    for v in seen_cache[cue.node]
+                    if v.visibility >= config.context.min_visibility
+                ],
+            )
         visible = [v for v in seen_cache[cue.node] if v.visibility >= config.context.min_visibility]
         ctx = solve_context(model, cue, request.phrase, visible, talking)
-        choice = f.call(reasoner, solve_call(ctx, descriptions.get(cue.mark), glossary, config.context.min_visibility))
+        choice = f.call(
+            reasoner, solve_call(ctx, descriptions.get(cue.mark), glossary, config.context.min_visibility)
+        )
         target = accept(choice.value, ctx) if choice.value is not None else None
-        f.record("solve", person=cue.node, phrase=request.phrase, choice=target,
-                 reason=choice.value.reason if choice.value is not None else choice.error)  # fmt: skip
+        f.record(
+            "solve",
+            person=cue.node,
+            phrase=request.phrase,
+            choice=target,
+            reason=choice.value.reason if choice.value is not None else choice.error,
+        )
         if target is not None:
-            out.append(Observation(fp.frame, cue.node, target, choice.value.phrase or request.phrase, "solver"))
+            out.append(
+                Observation(fp.frame, cue.node, target, choice.value.phrase or request.phrase, "solver")
+            )
     return out
 
 

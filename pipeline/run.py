@@ -52,7 +52,9 @@ class RunResult:
     graph_path: Path
 
 
-def run_pipeline(dataset_dir: str | Path, out: str | Path, config: RunConfig, progress: bool = True) -> RunResult:
+def run_pipeline(
+    dataset_dir: str | Path, out: str | Path, config: RunConfig, progress: bool = True
+) -> RunResult:
     """Run `config.method` on the dataset and write the run folder `out`."""
     from pipeline.reasoners import make_reasoner
 
@@ -73,11 +75,16 @@ def run_pipeline(dataset_dir: str | Path, out: str | Path, config: RunConfig, pr
     return _write(out, dataset, model, config, reasoner, perceptions, outcomes, time.perf_counter() - start)
 
 
-def _reason_all(model: SceneModel, reasoner, frames: list[FramePerception], config: RunConfig, progress: bool):
+def _reason_all(
+    model: SceneModel, reasoner, frames: list[FramePerception], config: RunConfig, progress: bool
+):
     from pipeline.methods import METHODS
 
     method = METHODS[config.method]
-    with _bar(len(frames), progress, "reasoning") as tick, ThreadPoolExecutor(config.reasoner.concurrency) as pool:
+    with (
+        _bar(len(frames), progress, "reasoning") as tick,
+        ThreadPoolExecutor(config.reasoner.concurrency) as pool,
+    ):
         futures = [pool.submit(method, model, reasoner, fp, config) for fp in frames]
         outcomes = []
         for f in futures:
@@ -97,15 +104,22 @@ def _bar(total: int, show: bool, label: str):
         from rich.console import Console
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-        with Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                      console=Console(stderr=True)) as p:  # fmt: skip
+        with Progress(
+            TextColumn(label),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeRemainingColumn(),
+            console=Console(stderr=True),
+        ) as p:
             task = p.add_task(label, total=total)
             yield lambda: p.update(task, advance=1)
 
     return bar()
 
 
-def _write(out, dataset, model: SceneModel, config: RunConfig, reasoner, perceptions, outcomes, wall_s) -> RunResult:
+def _write(
+    out, dataset, model: SceneModel, config: RunConfig, reasoner, perceptions, outcomes, wall_s
+) -> RunResult:
     from pipeline.graph_out import build_graph, write_clouds
 
     consolidator = Consolidator(config.consolidation.tau, config.consolidation.n_min)
@@ -122,8 +136,17 @@ def _write(out, dataset, model: SceneModel, config: RunConfig, reasoner, percept
     graph_path = graph.save(out / "graph.json")
     write_model(out / "relationships.json", graph_relationships(graph))
     trace = [rec for p in perceptions for rec in p.trace()] + [rec for o in outcomes for rec in o.trace]
-    trace.append({"frame": None, "stage": "consolidate", "edges": [e.model_dump() | {"kind": _kind(graph, e)} for e in edges]})
-    atomic_write_text(out / "trace.jsonl", "".join(json.dumps(r, separators=(",", ":"), sort_keys=True) + "\n" for r in trace))
+    trace.append(
+        {
+            "frame": None,
+            "stage": "consolidate",
+            "edges": [e.model_dump() | {"kind": _kind(graph, e)} for e in edges],
+        }
+    )
+    atomic_write_text(
+        out / "trace.jsonl",
+        "".join(json.dumps(r, separators=(",", ":"), sort_keys=True) + "\n" for r in trace),
+    )
     if config.markers:
         _write_markers(out, perceptions)
     info = RunInfo.build(config, dataset, model, reasoner, perceptions, outcomes, edges, wall_s)
@@ -152,9 +175,7 @@ def _write_markers(out: Path, perceptions: list[FramePerception]) -> None:
 
 
 def person_cues(model: SceneModel, fp: FramePerception) -> tuple[PersonCue, ...]:
-    return tuple(
-        PersonCue(p.mark, p.node, model.geometry[p.node], p.head, p.mouth_motion) for p in fp.people
-    )
+    return tuple(PersonCue(p.mark, p.node, model.geometry[p.node], p.head, p.mouth_motion) for p in fp.people)
 
 
 def frame_context(model: SceneModel, fp: FramePerception, pairs=()) -> FrameContext:

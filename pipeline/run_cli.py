@@ -20,49 +20,116 @@ def _choices(table: str) -> list[str]:
 @click.argument("dataset", type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="The run folder.")
 @click.option("--map", "map_path", type=click.Path(path_type=Path), help="map.json (default: fuse one).")
-@click.option("--detections", type=click.Choice(_choices("pipeline.detections:DETECTORS")), default="oracle",
-              show_default=True)
-@click.option("--detections-dir", type=click.Path(path_type=Path), help="Folder holding gsa_detections_<variant>/.")
-@click.option("--heads", type=click.Choice(_choices("pipeline.heads:HEAD_SOURCES")), default="oracle", show_default=True)
-@click.option("--heads-dir", type=click.Path(path_type=Path), help="Folder of %06d.json head files (--heads file).")
-@click.option("--head-noise-deg", type=click.FloatRange(0, 180), default=0.0, show_default=True,
-              help="Gaussian angular noise on oracle heads (seeded by --seed).")
+@click.option(
+    "--detections",
+    type=click.Choice(_choices("pipeline.detections:DETECTORS")),
+    default="oracle",
+    show_default=True,
+)
+@click.option(
+    "--detections-dir", type=click.Path(path_type=Path), help="Folder holding gsa_detections_<variant>/."
+)
+@click.option(
+    "--heads", type=click.Choice(_choices("pipeline.heads:HEAD_SOURCES")), default="oracle", show_default=True
+)
+@click.option(
+    "--heads-dir", type=click.Path(path_type=Path), help="Folder of %06d.json head files (--heads file)."
+)
+@click.option(
+    "--head-noise-deg",
+    type=click.FloatRange(0, 180),
+    default=0.0,
+    show_default=True,
+    help="Gaussian angular noise on oracle heads (seeded by --seed).",
+)
 @click.option("--seed", type=click.IntRange(0), default=0, show_default=True)
-@click.option("--method", type=click.Choice(["reason", "reason-wobd", "cgh"]), default="reason", show_default=True)
-@click.option("--reasoner", type=click.Choice(_choices("pipeline.reasoners:REASONERS")), default="cues",
-              show_default=True)
-@click.option("--model", default="", help="Model name (openai back end), e.g. gpt-5 or Qwen/Qwen3-VL-8B-Instruct.")
+@click.option(
+    "--method", type=click.Choice(["reason", "reason-wobd", "cgh"]), default="reason", show_default=True
+)
+@click.option(
+    "--reasoner",
+    type=click.Choice(_choices("pipeline.reasoners:REASONERS")),
+    default="cues",
+    show_default=True,
+)
+@click.option(
+    "--model", default="", help="Model name (openai back end), e.g. gpt-5 or Qwen/Qwen3-VL-8B-Instruct."
+)
 @click.option("--base-url", help="OpenAI-compatible server, e.g. http://127.0.0.1:8000/v1 (vLLM).")
 @click.option("--api-key-env", default="OPENAI_API_KEY", show_default=True, help="Variable holding the key.")
-@click.option("--concurrency", type=click.IntRange(1, 256), default=4, show_default=True, help="Calls in flight.")
+@click.option(
+    "--concurrency", type=click.IntRange(1, 256), default=4, show_default=True, help="Calls in flight."
+)
 @click.option("--max-retries", type=click.IntRange(0, 20), default=4, show_default=True)
-@click.option("--timeout", "timeout_s", type=click.FloatRange(min=0.1), default=120.0, show_default=True,
-              help="Seconds per call.")
+@click.option(
+    "--timeout",
+    "timeout_s",
+    type=click.FloatRange(min=0.1),
+    default=120.0,
+    show_default=True,
+    help="Seconds per call.",
+)
 @click.option("--prompts-dir", type=click.Path(path_type=Path), help="Your own prompt templates.")
 @click.option("--frame-stride", type=click.IntRange(1), default=1, show_default=True)
 @click.option("--markers/--no-markers", default=False, help="Write the marker images.")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
-def run(dataset: Path, out: Path, map_path, detections, detections_dir, heads, heads_dir, head_noise_deg, seed,
-        method, reasoner, model, base_url, api_key_env, concurrency, max_retries, timeout_s, prompts_dir,
-        frame_stride, markers, quiet) -> None:  # fmt: skip
+def run(
+    dataset: Path,
+    out: Path,
+    map_path,
+    detections,
+    detections_dir,
+    heads,
+    heads_dir,
+    head_noise_deg,
+    seed,
+    method,
+    reasoner,
+    model,
+    base_url,
+    api_key_env,
+    concurrency,
+    max_retries,
+    timeout_s,
+    prompts_dir,
+    frame_stride,
+    markers,
+    quiet,
+) -> None:
     """Run ReaSoN (or a baseline) on DATASET and write graph.json, relationships.json, trace.jsonl,
     run.json and node clouds into --out."""
     from pipeline.run import run_pipeline
 
-    config = RunConfig.model_validate({
-        "method": method, "detections": detections, "heads": heads, "head_noise_deg": head_noise_deg,
-        "seed": seed, "frame_stride": frame_stride, "markers": markers,
-        "detections_dir": str(detections_dir) if detections_dir else None,
-        "heads_dir": str(heads_dir) if heads_dir else None, "map_path": str(map_path) if map_path else None,
-        "reasoner": {"name": reasoner, "model": model, "base_url": base_url, "api_key_env": api_key_env,
-                     "concurrency": concurrency, "max_retries": max_retries, "timeout_s": timeout_s,
-                     "prompts_dir": str(prompts_dir) if prompts_dir else None},
-    })  # fmt: skip
+    config = RunConfig.model_validate(
+        {
+            "method": method,
+            "detections": detections,
+            "heads": heads,
+            "head_noise_deg": head_noise_deg,
+            "seed": seed,
+            "frame_stride": frame_stride,
+            "markers": markers,
+            "detections_dir": str(detections_dir) if detections_dir else None,
+            "heads_dir": str(heads_dir) if heads_dir else None,
+            "map_path": str(map_path) if map_path else None,
+            "reasoner": {
+                "name": reasoner,
+                "model": model,
+                "base_url": base_url,
+                "api_key_env": api_key_env,
+                "concurrency": concurrency,
+                "max_retries": max_retries,
+                "timeout_s": timeout_s,
+                "prompts_dir": str(prompts_dir) if prompts_dir else None,
+            },
+        }
+    )
     result = run_pipeline(dataset, out, config, progress=not quiet)
     info = result.info
     per_frame = sum(info.pipeline_seconds_per_frame) / max(1, len(info.pipeline_seconds_per_frame))
     click.echo(
-        f"{info.scene_id}: {info.method} with {info.reasoner}: {info.people} people, {info.edges_kept} edges kept "
+        f"{info.scene_id}: {info.method} with {info.reasoner}: {info.people} people, "
+        f"{info.edges_kept} edges kept "
         f"({info.edges_pruned} pruned), {info.frames_with_people}/{info.frames_total} frames with people, "
         f"{info.calls} calls ({info.cache_hits} cached, {info.failed_calls} failed), "
         f"{per_frame:.3f} s/frame outside the reasoner, {info.wall_s:.1f} s in all -> {result.out}"

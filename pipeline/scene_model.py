@@ -65,8 +65,16 @@ class SceneModel:
         else:
             map_path = out / "map" / "map.json"
             object_map = build_map(dataset, detector, map_path, progress=progress)
-        model = cls(dataset, config, detector, heads, map_path, object_map, MapIndex(object_map, map_path),
-                    PeopleTracker())  # fmt: skip
+        model = cls(
+            dataset,
+            config,
+            detector,
+            heads,
+            map_path,
+            object_map,
+            MapIndex(object_map, map_path),
+            PeopleTracker(),
+        )
         model.map_seconds = time.perf_counter() - start
         return model
 
@@ -99,7 +107,7 @@ class SceneModel:
             return FramePerception(frame, [], [], seconds={"detect_s": t_detect - t0}), None
         depth = ds.depth(frame)
         rgb = ds.rgb(frame)
-        ids = self.tracker.observe(frame, people_dets, depth, k, pose)
+        ids = self.tracker.observe(frame, people_dets, depth, k, pose, rgb)
         marks: list[Mark] = []
         masks: list[np.ndarray] = []
         people: list[PersonInFrame] = []
@@ -107,8 +115,7 @@ class SceneModel:
         for det, pid in zip(people_dets, ids, strict=True):
             if pid is None or any(m.node == pid for m in marks):
                 continue
-            pts = backproject(det.mask, depth, k, pose, OBJECT_STRIDE)
-            centroid = pts.mean(0) if len(pts) else np.zeros(3)
+            centroid = self.tracker.frame_clouds[pid].mean(axis=0)
             marks.append(Mark(len(marks) + 1, pid, "person", True, det.xyxy, centroid))
             masks.append(det.mask)
             people.append(PersonInFrame(pid, len(marks)))
@@ -136,14 +143,20 @@ class SceneModel:
             person.head = estimate_head_pose(head, depth, k, pose, person_masks[which])
             person.head_box = head.box
             if prev_rgb is not None:
-                person.mouth_motion = mouth_motion(rgb, depth, prev_rgb, k, pose, prev_pose, head.box,
-                                                   person_masks[which])  # fmt: skip
+                person.mouth_motion = mouth_motion(
+                    rgb, depth, prev_rgb, k, pose, prev_pose, head.box, person_masks[which]
+                )
             self.head_tracks.setdefault(person.node, []).append((person.head.position, person.head.gaze))
         t_heads = time.perf_counter()
         image_people, image_all = self._marker_images(rgb, marks, masks)
         t_marks = time.perf_counter()
-        seconds = {"detect_s": t_detect - t0, "people_s": t_people - t_detect, "ground_s": t_objects - t_people,
-                   "heads_s": t_heads - t_objects, "markers_s": t_marks - t_heads}  # fmt: skip
+        seconds = {
+            "detect_s": t_detect - t0,
+            "people_s": t_people - t_detect,
+            "ground_s": t_objects - t_people,
+            "heads_s": t_heads - t_objects,
+            "markers_s": t_marks - t_heads,
+        }
         return FramePerception(frame, marks, people, image_people, image_all, ungrounded, seconds), rgb
 
     def _class(self, node: str) -> str:
@@ -173,12 +186,16 @@ class SceneModel:
             if len(pts) == 0:
                 continue
             self.centres[node.id] = np.asarray(node.box.center, dtype=float)
-            self.entities.append(SceneEntity(node.id, node.class_name, voxel_down(pts, RENDER_VOXEL), RENDER_VOXEL))
+            self.entities.append(
+                SceneEntity(node.id, node.class_name, voxel_down(pts, RENDER_VOXEL), RENDER_VOXEL)
+            )
             trees[node.id] = (node.class_name, cKDTree(pts))
         for person in self.people:
             pts = np.asarray(person.points, dtype=float)
             self.centres[person.id] = np.asarray(person.box.center, dtype=float)
-            self.entities.append(SceneEntity(person.id, "person", voxel_down(pts, RENDER_VOXEL), RENDER_VOXEL, True))
+            self.entities.append(
+                SceneEntity(person.id, "person", voxel_down(pts, RENDER_VOXEL), RENDER_VOXEL, True)
+            )
             self.geometry[person.id] = person_geometry(person.id, pts, trees)
 
     @property
@@ -223,4 +240,6 @@ def person_geometry(node: str, points: np.ndarray, trees: dict) -> PersonGeometr
         near = np.isfinite(d)
         if near.sum() >= 3:
             contacts.append(Contact(other, class_name, int(near.sum()), float(points[near, 2].mean())))
-    return PersonGeometry(node, float(upper[2]), float(max(extent[0], extent[1])), float(extent[2]), tuple(contacts))
+    return PersonGeometry(
+        node, float(upper[2]), float(max(extent[0], extent[1])), float(extent[2]), tuple(contacts)
+    )

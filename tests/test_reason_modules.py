@@ -83,8 +83,11 @@ def test_range_limits_what_a_person_sees():
 def test_pruning_rule_on_given_counts():
     c = Consolidator(tau=0.4, n_min=2)
     obs = []
-    for n, (target, phrase) in zip((10, 4, 3, 1), [("sofa", "sitting on"), ("tv", "watching"), ("tv", "looking at"),
-                                                   ("lamp", "looking at")], strict=True):  # fmt: skip
+    for n, (target, phrase) in zip(
+        (10, 4, 3, 1),
+        [("sofa", "sitting on"), ("tv", "watching"), ("tv", "looking at"), ("lamp", "looking at")],
+        strict=True,
+    ):
         obs += [Observation(k, "person_1", target, phrase, "local") for k in range(n)]
     obs += [Observation(0, "person_2", "chair", "sitting on", "local")]  # one detection only: below N_min
     c.add(obs)

@@ -10,8 +10,9 @@ import numpy as np
 
 from pipeline.detections.base import Detection
 
-# Structure a robot's object map leaves to its background layer (ConceptGraphs' bg classes).
-BACKGROUND_CLASSES = frozenset({"wall", "floor", "ceiling"})
+# Left out of the map: ceilings are no one's target and block no one's view. Floors (what people
+# stand on) and walls (what hides one room from the next) stay, as ConceptGraphs' bg objects do.
+BACKGROUND_CLASSES = frozenset({"ceiling"})
 
 
 class OracleDetector:

@@ -73,12 +73,17 @@ class Consolidator:
             threshold = keep_threshold(best[key[0]], self.tau, self.n_min) if prune else 0.0
             out.append(
                 ConsolidatedEdge(
-                    subject=key[0], object=key[1], frame=key[2], count=n,
+                    subject=key[0],
+                    object=key[1],
+                    frame=key[2],
+                    count=n,
                     phrases=dict(sorted(self._phrases[key].items())),
                     sources=dict(sorted(self._sources[key].items())),
-                    frames_seen=sorted(self._frames[key]), kept=n >= threshold, threshold=threshold,
+                    frames_seen=sorted(self._frames[key]),
+                    kept=n >= threshold,
+                    threshold=threshold,
                 )
-            )  # fmt: skip
+            )
         return out
 
 

@@ -53,16 +53,21 @@ class Visible:
     class_name: str
     visibility: float  # SOI in [0, 1]
     distance: float  # metres, head to the entity's nearest point
-    bearing_deg: float  # angle between the gaze and the direction to the entity's centre
+    bearing_deg: float  # smallest angle between the gaze and the entity's points in view
     pixels: int  # silhouette pixels in the person's view
     is_person: bool = False
 
 
-def estimate_head_pose(observation, depth: np.ndarray, intrinsics, camera_to_world: np.ndarray,
-                       person_mask: np.ndarray | None = None) -> HeadPose:
+def estimate_head_pose(
+    observation,
+    depth: np.ndarray,
+    intrinsics,
+    camera_to_world: np.ndarray,
+    person_mask: np.ndarray | None = None,
+) -> HeadPose:
     """Head centre from the depth inside the head box (the paper's two-stage strategy), rotation
     from the observation; falls back to the observation's own centre where depth has nothing."""
-    x0, y0, x1, y1 = (int(round(v)) for v in observation.box)
+    x0, y0, x1, y1 = (round(v) for v in observation.box)
     h, w = depth.shape
     x0, x1, y0, y1 = max(0, x0), min(w, x1), max(0, y0), min(h, y1)
     patch = depth[y0:y1, x0:x1]
@@ -72,7 +77,9 @@ def estimate_head_pose(observation, depth: np.ndarray, intrinsics, camera_to_wor
     if x1 > x0 and y1 > y0 and valid.any():
         z = float(np.median(patch[valid])) + HEAD_RADIUS
         u, v = (x0 + x1) / 2.0, (y0 + y1) / 2.0
-        centre_cam = np.array([(u - intrinsics.cx) * z / intrinsics.fx, (v - intrinsics.cy) * z / intrinsics.fy, z])
+        centre_cam = np.array(
+            [(u - intrinsics.cx) * z / intrinsics.fx, (v - intrinsics.cy) * z / intrinsics.fy, z]
+        )
     else:
         centre_cam = np.asarray(observation.center, dtype=float)
     r_cw = camera_to_world[:3, :3]
@@ -83,7 +90,7 @@ def view_size(config: ContextConfig) -> tuple[int, int, float, float]:
     """(width, height, fx, fy) of the person's pinhole view."""
     w = config.width
     tx, ty = math.tan(math.radians(config.hfov_deg) / 2), math.tan(math.radians(config.vfov_deg) / 2)
-    h = max(8, int(round(w * ty / tx)))
+    h = max(8, round(w * ty / tx))
     return w, h, (w / 2) / tx, (h / 2) / ty
 
 
@@ -126,8 +133,11 @@ def visible_entities(head: HeadPose, entities: list[SceneEntity], config: Contex
         box = (v0, v1, u0, u1)
         np.minimum(front[v0:v1, u0:u1], dense, out=front[v0:v1, u0:u1])
         nearest = float(np.min(np.linalg.norm(entity.points - head.position, axis=1)))
-        centre = entity.center - head.position
-        bearing = math.degrees(math.acos(float(np.clip(centre @ head.gaze / (np.linalg.norm(centre) + 1e-9), -1, 1))))
+        # Bearing to the entity's nearest-to-the-gaze point in view, not to its centre: a person's
+        # gaze meets a face or a screen, which sit far from the centre of a body or a cabinet.
+        in_view = local[inside]
+        cos = in_view[:, 2] / np.maximum(np.linalg.norm(in_view, axis=1), 1e-9)
+        bearing = math.degrees(math.acos(float(np.clip(cos.max(), -1.0, 1.0))))
         layers.append((entity, dense, box, nearest, bearing))
     out = []
     for entity, dense, (v0, v1, u0, u1), nearest, bearing in layers:
@@ -137,8 +147,15 @@ def visible_entities(head: HeadPose, entities: list[SceneEntity], config: Contex
             continue
         shown = silhouette & (dense <= front[v0:v1, u0:u1] + DEPTH_EPS)
         out.append(
-            Visible(entity.id, entity.class_name, float(shown.sum()) / pixels, nearest, bearing, pixels,
-                    entity.is_person)
-        )  # fmt: skip
+            Visible(
+                entity.id,
+                entity.class_name,
+                float(shown.sum()) / pixels,
+                nearest,
+                bearing,
+                pixels,
+                entity.is_person,
+            )
+        )
     out.sort(key=lambda e: (-e.visibility, e.distance, e.entity))
     return out

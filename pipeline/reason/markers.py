@@ -10,9 +10,19 @@ import numpy as np
 
 DILATE_PX = 3
 _PALETTE = [
-    (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180),
-    (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212), (0, 128, 128), (170, 110, 40),
-]  # fmt: skip
+    (230, 25, 75),
+    (60, 180, 75),
+    (255, 225, 25),
+    (0, 130, 200),
+    (245, 130, 48),
+    (145, 30, 180),
+    (70, 240, 240),
+    (240, 50, 230),
+    (210, 245, 60),
+    (250, 190, 212),
+    (0, 128, 128),
+    (170, 110, 40),
+]
 
 
 def draw_marks(rgb: np.ndarray, marks: list[tuple[int, np.ndarray]]) -> np.ndarray:
@@ -32,8 +42,10 @@ def draw_marks(rgb: np.ndarray, marks: list[tuple[int, np.ndarray]]) -> np.ndarr
         y, x = np.unravel_index(int(np.argmax(dist)), dist.shape)
         text = str(mark)
         (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-        x0, y0 = int(np.clip(x - tw // 2, 0, image.shape[1] - tw - 2)), int(np.clip(y + th // 2, th + 2, image.shape[0] - 2))
+        x0, y0 = (
+            int(np.clip(x - tw // 2, 0, image.shape[1] - tw - 2)),
+            int(np.clip(y + th // 2, th + 2, image.shape[0] - 2)),
+        )
         cv2.rectangle(image, (x0 - 2, y0 - th - 2), (x0 + tw + 2, y0 + 2), (0, 0, 0), -1)
         cv2.putText(image, text, (x0, y0), cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv2.LINE_AA)
     return image
-

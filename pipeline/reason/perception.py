@@ -53,15 +53,24 @@ class FramePerception:
             return []
         marks = [{"mark": m.mark, "node": m.node, "class": m.class_name} for m in self.marks]
         heads = {
-            p.node: None if p.head is None else {
+            p.node: None
+            if p.head is None
+            else {
                 "position": [round(float(v), 3) for v in p.head.position],
                 "gaze": [round(float(v), 3) for v in p.head.gaze],
                 "mouth_motion": None if p.mouth_motion is None else round(p.mouth_motion, 3),
             }
             for p in self.people
-        }  # fmt: skip
-        return [{"frame": self.frame, "stage": "detect", "marks": marks, "heads": heads,
-                 "ungrounded": self.ungrounded}]  # fmt: skip
+        }
+        return [
+            {
+                "frame": self.frame,
+                "stage": "detect",
+                "marks": marks,
+                "heads": heads,
+                "ungrounded": self.ungrounded,
+            }
+        ]
 
     def mark_of(self, node: str) -> Mark | None:
         return next((m for m in self.marks if m.node == node), None)
@@ -74,7 +83,7 @@ def match_heads(heads: list, person_masks: list[np.ndarray]) -> list[int | None]
     """For each head observation, the index of the person mask its box overlaps most (or None)."""
     out: list[int | None] = []
     for head in heads:
-        x0, y0, x1, y1 = (int(round(v)) for v in head.box)
+        x0, y0, x1, y1 = (round(v) for v in head.box)
         best, best_n = None, 0
         for i, mask in enumerate(person_masks):
             n = int(mask[max(0, y0) : max(0, y1), max(0, x0) : max(0, x1)].sum())
@@ -84,19 +93,27 @@ def match_heads(heads: list, person_masks: list[np.ndarray]) -> list[int | None]
     return out
 
 
-def mouth_motion(rgb: np.ndarray, depth: np.ndarray, prev_rgb: np.ndarray, intrinsics,
-                 pose: np.ndarray, prev_pose: np.ndarray, box, mask: np.ndarray) -> float | None:
+def mouth_motion(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    prev_rgb: np.ndarray,
+    intrinsics,
+    pose: np.ndarray,
+    prev_pose: np.ndarray,
+    box,
+    mask: np.ndarray,
+) -> float | None:
     """How much the lower face changed since the previous frame, after warping that frame into
     this one with depth and both poses (the residual in the mouth band minus the brow band's)."""
     h, w = depth.shape
-    x0, y0, x1, y1 = (int(round(v)) for v in box)
+    x0, y0, x1, y1 = (round(v) for v in box)
     x0, x1, y0, y1 = max(0, x0), min(w, x1), max(0, y0), min(h, y1)
     if x1 - x0 < 3 or y1 - y0 < 4:
         return None
     height = y1 - y0
     bands = {
-        "mouth": (y1 - int(round(height * MOUTH_SHARE)), y1),
-        "brow": (y0, y0 + max(1, int(round(height * BROW_SHARE)))),
+        "mouth": (y1 - round(height * MOUTH_SHARE), y1),
+        "brow": (y0, y0 + max(1, round(height * BROW_SHARE))),
     }
     residual = {}
     grey, prev_grey = rgb.mean(axis=2), prev_rgb.mean(axis=2)
@@ -107,7 +124,9 @@ def mouth_motion(rgb: np.ndarray, depth: np.ndarray, prev_rgb: np.ndarray, intri
             return None
         vs, us = vs + b0, us + x0
         z = depth[vs, us].astype(np.float64)
-        cam = np.stack([(us - intrinsics.cx) * z / intrinsics.fx, (vs - intrinsics.cy) * z / intrinsics.fy, z], 1)
+        cam = np.stack(
+            [(us - intrinsics.cx) * z / intrinsics.fx, (vs - intrinsics.cy) * z / intrinsics.fy, z], 1
+        )
         p = cam @ to_prev[:3, :3].T + to_prev[:3, 3]
         ok = p[:, 2] > 0.05
         pu = np.rint(intrinsics.fx * p[ok, 0] / p[ok, 2] + intrinsics.cx).astype(int)

@@ -18,14 +18,16 @@ from pipeline.reasoners.schemas import SolverChoice
 def partial_graph(visible: list[Visible], centres: dict, min_visibility: float) -> list[dict]:
     return [
         {
-            "id": v.entity, "class": v.class_name,
+            "id": v.entity,
+            "class": v.class_name,
             "center": [round(float(c), 2) for c in centres[v.entity]],
-            "visibility": round(v.visibility, 2), "distance_m": round(v.distance, 2),
+            "visibility": round(v.visibility, 2),
+            "distance_m": round(v.distance, 2),
             "bearing_deg": round(v.bearing_deg, 1),
         }
         for v in visible
         if v.visibility >= min_visibility
-    ]  # fmt: skip
+    ]
 
 
 def solve_call(ctx: SolveContext, description, glossary: str, min_visibility: float) -> ReasonerCall:

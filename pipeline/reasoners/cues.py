@@ -49,8 +49,22 @@ PHRASES = (
     (("cup", "mug", "glass", "bottle"), "drinking from"),
     (("plate", "bowl"), "eating from"),
 )
-HELD = ("book", "magazine", "phone", "laptop", "tablet", "remote", "pan", "pot", "cup", "mug", "stove",
-        "sink", "keyboard", "plate")  # fmt: skip
+HELD = (
+    "book",
+    "magazine",
+    "phone",
+    "laptop",
+    "tablet",
+    "remote",
+    "pan",
+    "pot",
+    "cup",
+    "mug",
+    "stove",
+    "sink",
+    "keyboard",
+    "plate",
+)
 
 
 def _has(class_name: str, words) -> bool:
@@ -130,10 +144,13 @@ class CuesReasoner(Reasoner):
             pitch = math.degrees(math.asin(float(np.clip(person.head.gaze[2], -1, 1))))
             gaze = "downward" if pitch < -20 else "upward" if pitch > 20 else "level, straight ahead"
         return BehaviourDescription(
-            person=person.mark, posture="reclined" if kind == "lying" else "upright",
-            gaze=gaze, physical_state=kind, social_attributes=social,
+            person=person.mark,
+            posture="reclined" if kind == "lying" else "upright",
+            gaze=gaze,
+            physical_state=kind,
+            social_attributes=social,
             summary=f"a {kind} person, {social[0]}, gaze {gaze}",
-        )  # fmt: skip
+        )
 
     # -- call 2 ---------------------------------------------------------------------------
     def _propose(self, ctx: FrameContext, use_face: bool = True) -> Proposals:
@@ -144,7 +161,9 @@ class CuesReasoner(Reasoner):
         # ReaSoN w/o BD's analogue: no separate description step, so no facial-motion analysis
         # behind the proposals (speaking and listening read as plain looking).
         local, remote = self._activities(ctx, use_face=False, with_remote=True)
-        return DescribedProposals(people=self._describe(ctx, use_face=False).people, local=local, remote=remote)
+        return DescribedProposals(
+            people=self._describe(ctx, use_face=False).people, local=local, remote=remote
+        )
 
     def _relate(self, ctx: FrameContext) -> PairRelations:
         # CGH: pairs co-occurring in this frame only, nothing beyond the image.
@@ -160,19 +179,31 @@ class CuesReasoner(Reasoner):
         for person in ctx.people:
             support = support_of(person)
             if support and support[0] in marks:
-                local.append(LocalActivity(person=person.mark, target=marks[support[0]].mark, phrase=support[1]))
+                local.append(
+                    LocalActivity(person=person.mark, target=marks[support[0]].mark, phrase=support[1])
+                )
             for contact in person.geometry.contacts:
-                if contact.points >= HAND_REACH_POINTS and _has(contact.class_name, HELD) and contact.node in marks:
-                    local.append(LocalActivity(person=person.mark, target=marks[contact.node].mark,
-                                               phrase=object_phrase(contact.class_name)))  # fmt: skip
+                if (
+                    contact.points >= HAND_REACH_POINTS
+                    and _has(contact.class_name, HELD)
+                    and contact.node in marks
+                ):
+                    local.append(
+                        LocalActivity(
+                            person=person.mark,
+                            target=marks[contact.node].mark,
+                            phrase=object_phrase(contact.class_name),
+                        )
+                    )
             if person.head is None:
                 continue
             target = self._gazed(person, ctx.marks, support[0] if support else None)
             if target is not None:
                 phrase = (
                     _person_phrase(person, target.node in talking, use_face)
-                    if target.is_person else object_phrase(target.class_name)
-                )  # fmt: skip
+                    if target.is_person
+                    else object_phrase(target.class_name)
+                )
                 local.append(LocalActivity(person=person.mark, target=target.mark, phrase=phrase))
             elif with_remote:
                 phrase = "talking to someone" if speaking(person, use_face) else "looking at something"
@@ -194,7 +225,11 @@ class CuesReasoner(Reasoner):
     def _solve(self, ctx: SolveContext) -> SolverChoice:
         best, best_angle = None, SOLVE_CONE_DEG
         for v in ctx.visible:
-            if v.visibility < 0.1 or v.entity == ctx.person.node or (not v.is_person and _has(v.class_name, STRUCTURE)):
+            if (
+                v.visibility < 0.1
+                or v.entity == ctx.person.node
+                or (not v.is_person and _has(v.class_name, STRUCTURE))
+            ):
                 continue
             if v.bearing_deg < best_angle and v.distance <= GAZE_RANGE_M:
                 best, best_angle = v, v.bearing_deg
