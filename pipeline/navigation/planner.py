@@ -45,7 +45,7 @@ class PlannerConfig(BaseModel):
     planner: Literal["bitstar"] = "bitstar"
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="OMPL's seed (0 becomes 1, as OMPL does)")
     time_limit: float = Field(default=1.0, gt=0, le=600, description="cap on each search (s)")
-    max_batches: int = Field(default=12, ge=1, le=10_000, description="BIT* batches per search")
+    max_batches: int = Field(default=6, ge=1, le=10_000, description="BIT* batches per search")
     samples_per_batch: int = Field(default=150, ge=10, le=100_000)
     social_weight: float = Field(
         default=4.0, ge=0, description="weight of the social cost integral against path length (m per m)"
@@ -81,12 +81,20 @@ class MotionChecker:
     """Straight motions against the inflated grid, sampled finer than a cell."""
 
     def __init__(self, grid: OccupancyGrid, step_cells: float) -> None:
-        self.grid, self.step = grid, step_cells * grid.resolution
+        self.step = step_cells * grid.resolution
+        self.blocked = grid.inflated
+        self.origin = np.asarray(grid.origin, float)
+        self.scale = 1.0 / grid.resolution
+        self.limit = np.asarray(grid.shape) - 1
 
     def __call__(self, a: np.ndarray, b: np.ndarray) -> bool:
-        n = math.ceil(float(np.hypot(*(b - a))) / self.step) + 1
-        t = np.linspace(0.0, 1.0, max(n, 2))[:, None]
-        return bool(self.grid.free(a * (1 - t) + b * t).all())
+        # The planner's hot spot: cell indices of evenly spaced points, then one gather.
+        n = max(math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / self.step) + 1, 2)
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        ij = np.floor((a + t * (b - a) - self.origin) * self.scale).astype(np.intp)
+        if ij.min() < 0 or (ij > self.limit).any():
+            return False
+        return not self.blocked[ij[:, 0], ij[:, 1]].any()
 
 
 class SocialCost:

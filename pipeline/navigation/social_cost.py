@@ -11,6 +11,7 @@ planner's weight meaningful. (A sum would make the cost count edges, not interac
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -199,11 +200,11 @@ class SocialCostField:
         """The largest C_rel of any segment (0 with none)."""
         return float(self._c.max()) if len(self._c) else 0.0
 
-    def cost(self, points: np.ndarray) -> np.ndarray:
-        """C at each of `points` (N, 2), vectorised."""
+    def cost(self, points: np.ndarray, only: np.ndarray | None = None) -> np.ndarray:
+        """C at each of `points` (N, 2), vectorised; `only` limits it to some segments' indices."""
         points = np.asarray(points, float).reshape(-1, 2)
         out = np.zeros(len(points))
-        for k in range(len(self._c)):
+        for k in range(len(self._c)) if only is None else only:
             near = np.all((points >= self._lo[k]) & (points <= self._hi[k]), axis=1)
             if not near.any():
                 continue
@@ -215,9 +216,14 @@ class SocialCostField:
     def integral(self, a: np.ndarray, b: np.ndarray, step: float) -> float:
         """The line integral of C along a-b (m x cost), midpoint rule with steps at most `step`."""
         a, b = np.asarray(a, float), np.asarray(b, float)
-        length = float(np.hypot(*(b - a)))
+        length = math.hypot(b[0] - a[0], b[1] - a[1])
         if length == 0.0 or not len(self._c):
             return 0.0
-        n = max(int(np.ceil(length / step)), 1)
+        # Most motions pass no segment's reach: rule them out on bounding boxes first.
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        near = np.flatnonzero(np.all((lo <= self._hi) & (hi >= self._lo), axis=1))
+        if not len(near):
+            return 0.0
+        n = max(math.ceil(length / step), 1)
         t = (np.arange(n) + 0.5) / n
-        return float(self.cost(a + t[:, None] * (b - a)).sum() * length / n)
+        return float(self.cost(a + t[:, None] * (b - a), near).sum() * length / n)

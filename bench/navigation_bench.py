@@ -1,0 +1,202 @@
+"""Socially aware navigation in benchmark homes: planning time and what the social path costs.
+
+Run: .venv/bin/python bench/navigation_bench.py [--homes 3] [--pairs 20] [--across 5] [--seed 0]
+     [--json out.json]
+
+Composes benchmark homes (`synth.compose.compose(load_config('benchmark'), seed)` for seeds
+0, 1, 2, ..., no rendering) and keeps the first `--homes` with a conversation (a
+person-to-person SPEAK, LISTEN or INTERACT edge). In each it plans both paths with the
+default NavigationConfig on the ground-truth graph and the scene's occupancy, for `--pairs`
+random start/goal pairs (free cells of the largest free region, at least 3 m apart) and
+`--across` pairs placed on opposite sides of a conversation (1 to 2.5 m from its midpoint).
+Prints one row per pair and a summary: time to the first solution and to the reported one,
+and the social path's extra length against the social cost it avoids.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+
+CONVERSATION = {"SPEAK", "LISTEN", "INTERACT"}
+
+
+def conversation_homes(count: int):
+    """(seed, record) of the first `count` benchmark homes with a person-to-person conversation."""
+    from synth.compose import compose
+    from synth.config import load_config
+
+    config = load_config("benchmark")
+    seed = 0
+    while count:
+        t0 = time.perf_counter()
+        record = compose(config, seed).record
+        humans = {h.id for h in record.humans}
+        talks = [r for r in record.relationships if r.frame in CONVERSATION and r.object in humans]
+        print(
+            f"home seed {seed}: composed in {time.perf_counter() - t0:.1f} s, {len(record.humans)} people, "
+            f"{len(talks)} conversation edges{'' if talks else ' (skipped)'}"
+        )
+        if talks:
+            count -= 1
+            yield seed, record
+        seed += 1
+
+
+def free_region(grid) -> np.ndarray:
+    """Cell-centre coordinates (N, 2) of the largest 8-connected free region."""
+    from scipy import ndimage
+
+    labels, _ = ndimage.label(~grid.inflated, structure=np.ones((3, 3), bool))
+    sizes = np.bincount(labels.ravel())[1:]
+    i, j = np.nonzero(labels == 1 + int(np.argmax(sizes)))
+    xs, ys = grid.centres()
+    return np.stack([xs[i], ys[j]], axis=1)
+
+
+def random_pairs(free: np.ndarray, count: int, rng: np.random.Generator) -> list[tuple]:
+    pairs = []
+    while len(pairs) < count:
+        a, b = free[rng.integers(len(free), size=2)]
+        if np.hypot(*(b - a)) >= 3.0:
+            pairs.append((tuple(np.round(a, 3)), tuple(np.round(b, 3)), "random"))
+    return pairs
+
+
+def across_pairs(grid, segments, count: int, rng: np.random.Generator) -> list[tuple]:
+    """Start and goal on opposite sides of a person-to-person segment, near its midpoint."""
+    talks = [s for s in segments if s.frame in CONVERSATION]
+    pairs, tries = [], 0
+    while talks and len(pairs) < count and tries < 2000:
+        tries += 1
+        seg = talks[int(rng.integers(len(talks)))]
+        a, b = np.asarray(seg.a), np.asarray(seg.b)
+        mid, along = (a + b) / 2, (b - a) / max(np.hypot(*(b - a)), 1e-9)
+        normal = np.array([-along[1], along[0]])
+        offset = rng.uniform(-0.4, 0.4) * np.hypot(*(b - a)) * along
+        p = mid + offset + normal * rng.uniform(1.0, 2.5)
+        q = mid - offset - normal * rng.uniform(1.0, 2.5)
+        if grid.free(np.stack([p, q])).all() and grid.connected(tuple(p), tuple(q)):
+            pairs.append((tuple(np.round(p, 3)), tuple(np.round(q, 3)), "across"))
+    return pairs
+
+
+def percentile(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else float("nan")
+
+
+def summarise(rows: list[dict], label: str) -> None:
+    if not rows:
+        print(f"{label}: no pairs")
+        return
+    total = [r["total_reported_s"] for r in rows]
+    print(f"\n{label}: {len(rows)} pairs")
+    for key in (
+        "shortest_first_s",
+        "shortest_reported_s",
+        "social_first_s",
+        "social_reported_s",
+        "total_reported_s",
+    ):
+        vals = [r[key] for r in rows]
+        print(
+            f"  {key:22s} median {statistics.median(vals):6.3f}  p90 {percentile(vals, 90):6.3f}"
+            f"  max {max(vals):6.3f}"
+        )
+    print(f"  both paths within 2 s: {sum(t <= 2.0 for t in total)}/{len(rows)}")
+    extra = [r["social_length"] - r["shortest_length"] for r in rows]
+    ratio = [r["social_length"] / r["shortest_length"] - 1 for r in rows]
+    avoided = [r["shortest_cost"] - r["social_cost"] for r in rows]
+    met = [r for r in rows if r["shortest_cost"] > 1e-9]
+    print(
+        f"  extra length: mean {np.mean(extra):.3f} m, median {statistics.median(extra):.3f} m, "
+        f"mean {100 * np.mean(ratio):.1f} %"
+    )
+    print(
+        f"  social cost: shortest mean {np.mean([r['shortest_cost'] for r in rows]):.3f}, social mean "
+        f"{np.mean([r['social_cost'] for r in rows]):.3f}, avoided mean {np.mean(avoided):.3f}"
+    )
+    print(
+        f"  shortest crosses a segment: {sum(r['shortest_crosses'] for r in rows)}/{len(rows)}; "
+        f"social crosses: {sum(r['social_crosses'] for r in rows)}/{len(rows)}; "
+        f"shortest meets social cost: {len(met)}/{len(rows)}"
+    )
+    if met:
+        extra_m = [r["social_length"] - r["shortest_length"] for r in met]
+        avoided_m = [r["shortest_cost"] - r["social_cost"] for r in met]
+        share = [(r["shortest_cost"] - r["social_cost"]) / r["shortest_cost"] for r in met]
+        print(
+            f"  where the shortest meets cost: extra length mean {np.mean(extra_m):.3f} m, cost avoided mean "
+            f"{np.mean(avoided_m):.3f} ({100 * np.mean(share):.0f} % of the shortest path's)"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--homes", type=int, default=3)
+    parser.add_argument("--pairs", type=int, default=20, help="random pairs per home")
+    parser.add_argument("--across", type=int, default=5, help="pairs across a conversation per home")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the pair sampling")
+    parser.add_argument("--json", help="write every row here")
+    args = parser.parse_args()
+
+    from pipeline.navigation import NavigationConfig, SocialCostField, from_scene, plan_social_paths
+
+    config = NavigationConfig()
+    rows: list[dict] = []
+    for home_seed, record in conversation_homes(args.homes):
+        graph = record.to_graph()
+        t0 = time.perf_counter()
+        grid = from_scene(record, config.occupancy)
+        print(f"  occupancy {grid.shape} in {time.perf_counter() - t0:.2f} s")
+        rng = np.random.default_rng([args.seed, home_seed])
+        segments = SocialCostField.of(graph, config.social).segments
+        pairs = random_pairs(free_region(grid), args.pairs, rng) + across_pairs(
+            grid, segments, args.across, rng
+        )
+        for start, goal, kind in pairs:
+            res = plan_social_paths(graph, grid, start, goal, config)
+            s, o = res.shortest, res.social
+            row = {
+                "home_seed": home_seed,
+                "kind": kind,
+                "start": start,
+                "goal": goal,
+                "shortest_length": s.metrics.length,
+                "social_length": o.metrics.length,
+                "shortest_cost": s.metrics.social_cost,
+                "social_cost": o.metrics.social_cost,
+                "shortest_crosses": s.metrics.crosses_any_segment,
+                "social_crosses": o.metrics.crosses_any_segment,
+                "shortest_first_s": s.timing.first_solution_s,
+                "shortest_reported_s": s.timing.reported_s,
+                "social_first_s": o.timing.first_solution_s,
+                "social_reported_s": o.timing.reported_s,
+                "total_reported_s": res.comparison.total_reported_s,
+                "stopped_by": [s.timing.stopped_by, o.timing.stopped_by],
+            }
+            rows.append(row)
+            print(
+                f"  {kind:6s} ({start[0]:5.2f},{start[1]:5.2f})->({goal[0]:5.2f},{goal[1]:5.2f}) "
+                f"len {row['shortest_length']:5.2f}/{row['social_length']:5.2f} m  "
+                f"cost {row['shortest_cost']:5.3f}/{row['social_cost']:5.3f}  "
+                f"cross {int(row['shortest_crosses'])}/{int(row['social_crosses'])}  "
+                f"first {row['shortest_first_s']:.3f}/{row['social_first_s']:.3f} s  "
+                f"reported {row['shortest_reported_s']:.3f}/{row['social_reported_s']:.3f} s  "
+                f"{'/'.join(row['stopped_by'])}"
+            )
+    summarise([r for r in rows if r["kind"] == "random"], "random pairs")
+    summarise([r for r in rows if r["kind"] == "across"], "pairs across a conversation")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as handle:
+            json.dump({"config": config.model_dump(), "rows": rows}, handle, indent=1)
+
+
+if __name__ == "__main__":
+    main()
