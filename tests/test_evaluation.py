@@ -14,6 +14,7 @@ from pipeline.evaluation.matching import iou_matrix, voxel_keys
 from pipeline.evaluation.relations import evaluate_scene
 from pipeline.evaluation.report import MeanMetrics, Metrics, make_report, write_report
 from s3dsg.cli import run as cli
+from s3dsg.errors import InputError
 
 V = 0.05
 
@@ -39,6 +40,9 @@ def test_iou_matrix_of_voxel_blocks() -> None:
     spread = np.concatenate([compact, [[900.0, -800.0, 300.0]]])
     assert np.array_equal(voxel_keys(spread, V)[:-1], voxel_keys(compact, V))
     keys = voxel_keys(compact, V)
+    for bad in ([[np.nan, 0, 0]], [[1e6, 0, 0]]):
+        with pytest.raises(InputError, match="not finite or lie beyond"):
+            voxel_keys(np.array(bad), V)
     assert len(keys) == len(np.unique(np.floor(compact / V).astype(int), axis=0)) and np.all(
         np.diff(keys) > 0
     )

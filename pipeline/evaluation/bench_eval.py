@@ -3,7 +3,8 @@
 Builds a run folder whose nodes are the dataset's entity clouds, jittered by 1 cm and
 subsampled by half (a stand-in for a reconstructed map: every node matches its entity), with
 the ground-truth relations as predictions; `--scale K` tiles each cloud K times along x so
-that the clouds reach a benchmark scene's size. Prints points, voxels and seconds.
+that the clouds reach a benchmark scene's size (copies side by side, so each entity's
+cloud spans K copies, as an entity would in a K-times longer home). Prints points, voxels and seconds.
 """
 
 from __future__ import annotations
@@ -35,7 +36,9 @@ def build(dataset: Path, out: Path, scale: int, rng: np.random.Generator) -> tup
     """(run folder, ground-truth folder) at `scale`; the GT is the dataset's, tiled."""
     gt = load_gt(dataset)
     gt_root = out / "gt" if scale > 1 else dataset
-    step = 1000.0  # metres between tiles: far beyond any scene, so tiles never overlap
+    # copies side by side along x, 1 m apart: a home K times as long, as dense as the original
+    xs = [cloud_xyz(gt.cloud_path(e))[:, 0] for e in gt.entity_ids()]
+    step = float(max(x.max() for x in xs if len(x)) - min(x.min() for x in xs if len(x))) + 1.0
     objects, humans = [], []
     for k, entity in enumerate(gt.entity_ids(), 1):
         xyz = _tiled(cloud_xyz(gt.cloud_path(entity)), scale, step)

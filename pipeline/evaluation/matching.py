@@ -37,27 +37,38 @@ def _keys(x: np.ndarray, y: np.ndarray, z: np.ndarray, voxel: float) -> np.ndarr
         raise InputError(f"voxel size must be positive, got {voxel}")
     if len(x) == 0:
         return np.empty(0, dtype=np.int64)
-    idx = [np.floor(np.asarray(c, dtype=np.float64) / voxel).astype(np.int64) for c in (x, y, z)]
+    idx = [_floor_div(np.asarray(c), voxel) for c in (x, y, z)]
     lo = np.array([int(i.min()) for i in idx])
     hi = np.array([int(i.max()) for i in idx])
-    if lo.min() < -_OFFSET or hi.max() >= _OFFSET:
-        raise InputError(f"points lie beyond +-{_OFFSET * voxel:.0f} m of the origin at voxel {voxel} m")
     span = hi - lo + 1
     cells = int(np.prod(span))
     grid_ok = cells <= max(8 * len(x), 1 << 20) and cells < (1 << 28)
     if grid_ok:
         # one cloud's box is small: mark an occupancy grid (a linear scatter, no sort)
         grid = np.zeros(cells, dtype=bool)
-        grid[((idx[0] - lo[0]) * span[1] + (idx[1] - lo[1])) * span[2] + (idx[2] - lo[2])] = True
+        s1, s2 = np.int32(span[1]), np.int32(span[2])  # cells < 2^28: int32 arithmetic cannot overflow
+        grid[
+            ((idx[0] - np.int32(lo[0])) * s1 + (idx[1] - np.int32(lo[1]))) * s2 + (idx[2] - np.int32(lo[2]))
+        ] = True
         lin = np.flatnonzero(grid)
         yz, iz = np.divmod(lin, span[2])
         ix, iy = np.divmod(yz, span[1])
         ix, iy, iz = ix + lo[0], iy + lo[1], iz + lo[2]
     else:
-        ix, iy, iz = idx
+        ix, iy, iz = (i.astype(np.int64) for i in idx)
     # packed in (x, y, z) order, so the grid's row-major order is already sorted
     keys = ((ix + _OFFSET) << (2 * _BITS)) | ((iy + _OFFSET) << _BITS) | (iz + _OFFSET)
     return keys if grid_ok else np.unique(keys)
+
+
+def _floor_div(c: np.ndarray, voxel: float) -> np.ndarray:
+    """floor(c / voxel) as int32, in float32 for float32 clouds (4x faster than float64 here;
+    a point changes voxel only within micrometres of a face, alike for both clouds)."""
+    dtype = np.float32 if c.dtype == np.float32 else np.float64
+    f = np.floor(c / dtype(voxel))
+    if not (f.min() >= -_OFFSET and f.max() < _OFFSET):  # also false for NaN
+        raise InputError(f"points are not finite or lie beyond +-{_OFFSET * voxel:.0f} m of the origin")
+    return f.astype(np.int32)
 
 
 def cloud_keys(path: str | Path, voxel: float = DEFAULT_VOXEL) -> np.ndarray:
