@@ -98,3 +98,116 @@ def _pair(runs: tuple[Path, ...], values: tuple, flag: str) -> list[tuple[Path, 
     if len(values) != len(runs):
         raise InputError(f"{len(runs)} runs but {len(values)} {flag} values: give one, or one per run")
     return list(zip(runs, values, strict=True))
+
+
+@click.command("query")
+@click.argument("run_dir", metavar="RUN", type=click.Path(path_type=Path))
+@click.option(
+    "--gt", "dataset", required=True, type=click.Path(path_type=Path), help="Dataset (for scoring)."
+)
+@click.option(
+    "--queries",
+    "queries_path",
+    type=click.Path(path_type=Path, dir_okay=False),
+    help="queries.json [default: DATASET/queries.json].",
+)
+@click.option(
+    "--method",
+    type=click.Choice(["llm", "all", "fav"]),
+    default="llm",
+    show_default=True,
+    help="llm: a model reads the graph; all/fav: feature baselines over every node / people only.",
+)
+@click.option("--reasoner", "reasoner_name", default="openai", show_default=True, help="Reasoner (llm).")
+@click.option("--model", default="", help="Model name (llm), e.g. gpt-5.")
+@click.option("--base-url", help="OpenAI-compatible server (llm), e.g. http://127.0.0.1:8000/v1.")
+@click.option("--api-key-env", default="OPENAI_API_KEY", show_default=True, help="Variable holding the key.")
+@click.option("--concurrency", type=click.IntRange(1, 256), default=4, show_default=True)
+@click.option("--max-retries", type=click.IntRange(0, 20), default=4, show_default=True)
+@click.option("--timeout", "timeout_s", type=click.FloatRange(min=0.1), default=120.0, show_default=True)
+@click.option("--prompts-dir", type=click.Path(path_type=Path, file_okay=False), help="Your own templates.")
+@click.option("--verbose-graph", is_flag=True, help="Give the LLM ConceptGraphs-style verbose JSON instead.")
+@click.option(
+    "--encoder",
+    type=click.Choice(["tfidf", "open_clip"]),
+    default="tfidf",
+    show_default=True,
+    help="all/fav.",
+)
+@click.option("--checkpoint", type=click.Path(path_type=Path), help="open_clip weights file (local).")
+@click.option("--clip-model", help="open_clip architecture [default: ViT-B-32].")
+@click.option("--out", type=click.Path(path_type=Path, file_okay=False), help="[default: RUN/queries-METHOD]")
+@VOXEL
+@IOU
+def query(
+    run_dir: Path,
+    dataset: Path,
+    queries_path: Path | None,
+    method: str,
+    reasoner_name: str,
+    model: str,
+    base_url: str | None,
+    api_key_env: str,
+    concurrency: int,
+    max_retries: int,
+    timeout_s: float,
+    prompts_dir: Path | None,
+    verbose_graph: bool,
+    encoder: str,
+    checkpoint: Path | None,
+    clip_model: str | None,
+    out: Path | None,
+    voxel: float,
+    iou_threshold: float,
+) -> None:
+    """Answer DATASET's social scene understanding queries from RUN's graph and score them (table IV)."""
+    from pipeline.evaluation import queries as q
+    from pipeline.evaluation.runfolder import load_run
+    from s3dsg.errors import InputError
+
+    run = load_run(run_dir)
+    if not Path(dataset).is_dir():
+        raise InputError(f"{dataset}: not a dataset folder")
+    qfile = q.load_queries(queries_path or q.default_queries(dataset))
+    scene_id = qfile.scene_id or run.graph.scene_id
+    suffix = method + ("-verbose" if verbose_graph and method == "llm" else "")
+    out = out or run_dir / f"queries-{suffix}"
+    graph_chars = 0
+    if method == "llm":
+        from pipeline.config import ReasonerConfig
+        from pipeline.reasoners import make_reasoner
+
+        templates = prompts_dir or (q.VERBOSE_PROMPTS if verbose_graph else None)
+        config = ReasonerConfig(
+            name=reasoner_name, model=model, base_url=base_url, api_key_env=api_key_env,
+            concurrency=concurrency, max_retries=max_retries, timeout_s=timeout_s,
+            prompts_dir=str(templates) if templates else None,
+        )  # fmt: skip
+        reasoner = make_reasoner(reasoner_name, config=config, cache_dir=out / "cache")
+        try:
+            results = q.answer_llm(run.graph, qfile.queries, reasoner, verbose_graph, concurrency)
+        finally:
+            reasoner.close()
+        graph_chars = len(q.graph_prompt(run.graph, verbose_graph)[0])
+        answerer = {"reasoner": reasoner_name, "model": model or "-",
+                    "graph": "verbose" if verbose_graph else "compact"}  # fmt: skip
+    else:
+        if verbose_graph:
+            raise InputError("--verbose-graph is for --method llm")
+        from pipeline.evaluation.baselines import make_encoder
+
+        text_encoder = make_encoder(encoder, checkpoint, clip_model)
+        results = q.answer_baseline(run.graph, qfile.queries, method, text_encoder)
+        answerer = {"encoder": encoder, "scope": method.upper()}
+        if encoder == "open_clip":
+            answerer["clip_model"] = getattr(text_encoder, "model_name", "")
+    scored = q.score_results(results, run, dataset, voxel, iou_threshold)
+    report = q.make_query_report(
+        scored, run, dataset, scene_id, method, answerer, voxel, iou_threshold, graph_chars
+    )
+    written = q.write_query_report(report, out)
+    click.echo(q.table_iv([report]).rstrip())
+    failed = sum(r.error is not None for r in scored)
+    if failed:
+        click.echo(f"{failed} of {len(scored)} queries failed (see {written[1]})")
+    click.echo("wrote " + ", ".join(str(p) for p in written))
