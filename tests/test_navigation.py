@@ -167,7 +167,9 @@ def test_occupancy_from_points_blocks_walls_people_and_unknown(grid):
     assert not from_points(pts[~hole]).free(np.array([(2.0, 3.0)]))[0]
 
 
-def test_occupancy_from_a_scene_opens_doors_and_blocks_furniture():
+def two_rooms() -> SceneRecord:
+    """Two rooms side by side, a door between them, a table in the first."""
+
     def wall(wid, center, extent):
         return SceneObject(
             id=wid, instance_id=10 + len(wid), class_name="wall", semantic_class="wall", asset_id="wall",
@@ -179,7 +181,7 @@ def test_occupancy_from_a_scene_opens_doors_and_blocks_furniture():
         id="table_0", instance_id=30, class_name="table", semantic_class="table", asset_id="table",
         category="furniture", size=(1.0, 1.0, 0.75), box=box,
     )  # fmt: skip
-    record = SceneRecord(
+    return SceneRecord(
         scene_id="two_rooms",
         seed=0,
         config={},
@@ -204,6 +206,10 @@ def test_occupancy_from_a_scene_opens_doors_and_blocks_furniture():
             table,
         ],
     )
+
+
+def test_occupancy_from_a_scene_opens_doors_and_blocks_furniture():
+    record = two_rooms()
     grid = from_scene(record, OccupancyConfig(robot_radius=0.2))
     free = grid.free(np.array([(4.0, 1.5), (4.0, 2.6), (1.5, 1.5), (3.0, 2.5), (6.0, 1.5), (4.0, 3.5)]))
     # the door; the wall beside it; the table; open floor in each room; outside every room
@@ -316,3 +322,20 @@ def test_cli_writes_json_and_png_and_refuses_a_bad_start(tmp_path, capsys):
     assert err.count("\n") == 0 and "start (0.02, 3) is in an obstacle or unknown space" in err
     assert run(["pipeline", "navigate", str(run_dir), "--start", "1;3", "--goal", "7,3"]) == 2
     assert "is not X,Y" in capsys.readouterr().err
+
+
+def test_cli_on_a_generated_dataset_uses_its_scene(tmp_path, capsys):
+    data = tmp_path / "scene_0"
+    data.mkdir()
+    (data / "scene.json").write_text(two_rooms().model_dump_json())
+    args = ["pipeline", "navigate", str(data), "--start", "2.5,2.5", "--goal", "6,1.5"]
+    assert run([*args, "--dataset", str(data), "--out", str(tmp_path / "nav"), "--seed", "1"]) == 0
+    data_out = json.loads((tmp_path / "nav" / "navigation.json").read_text())
+    assert data_out["scene_id"] == "two_rooms" and data_out["segments"] == []
+    assert data_out["grid"]["source"] == "scene two_rooms"
+    capsys.readouterr()
+    # without --dataset the ground-truth graph has no node clouds to map from
+    assert run(args) == 2
+    assert "no node has a point cloud" in capsys.readouterr().err
+    assert run(["pipeline", "navigate", str(tmp_path / "nowhere"), "--start", "1,1", "--goal", "2,2"]) == 2
+    assert "no such file or folder" in capsys.readouterr().err

@@ -52,9 +52,7 @@ class PlannerConfig(BaseModel):
     )
     motion_step: float = Field(default=0.25, gt=0, le=1.0, description="motion check spacing, in grid cells")
     cost_step: float = Field(default=0.5, gt=0, le=2.0, description="cost integration spacing, in grid cells")
-    simplify: bool = Field(
-        default=True, description="drop waypoints when a shortcut is valid and no costlier"
-    )
+    simplify: bool = Field(default=True, description="shortcut and tighten the path (deterministic)")
     interpolate: float = Field(
         default=0.05, gt=0, le=1.0, description="spacing of the reported dense path (m)"
     )
@@ -185,6 +183,33 @@ def shortcut(points: np.ndarray, checker: MotionChecker, cost: SocialCost) -> np
     return points[kept]
 
 
+def tighten(points: np.ndarray, checker: MotionChecker, cost: SocialCost, passes: int = 20) -> np.ndarray:
+    """Deterministic local refinement: pull each interior waypoint toward the midpoint of its
+    neighbours (halving the step until the move is valid and lowers the cost), pass after pass.
+    Sampling-based paths keep the sampled corners' slack; this takes most of it out.
+    """
+    pts = points.copy()
+    for _ in range(passes):
+        moved = False
+        for k in range(1, len(pts) - 1):
+            prev, cur, nxt = pts[k - 1], pts[k], pts[k + 1]
+            old = cost(prev, cur) + cost(cur, nxt)
+            target = (prev + nxt) / 2
+            for t in (0.5, 0.25, 0.125, 0.0625):
+                cand = cur + t * (target - cur)
+                if (
+                    cost(prev, cand) + cost(cand, nxt) < old - 1e-6
+                    and checker(prev, cand)
+                    and checker(cand, nxt)
+                ):
+                    pts[k] = cand
+                    moved = True
+                    break
+        if not moved:
+            break
+    return pts
+
+
 def densify(points: np.ndarray, spacing: float) -> np.ndarray:
     """The polyline resampled so consecutive points are at most `spacing` apart (corners kept)."""
     out = [points[:1]]
@@ -273,7 +298,8 @@ def plan_path(
         path = pdef.getSolutionPath()
         points = np.array([_xy(path.getState(k)) for k in range(path.getStateCount())])
         if config.simplify:
-            points = shortcut(points, checker, cost)
+            coarse = densify(shortcut(points, checker, cost), 0.5)
+            points = shortcut(tighten(coarse, checker, cost), checker, cost)
         dense = densify(points, config.interpolate)
         reported = time.perf_counter() - t0
         stopped_by = (

@@ -51,7 +51,8 @@ def render_png(
         )
         costs = cost_grid(field, grid)
         if costs.max() > 0:
-            heat = np.ma.masked_where(costs <= 0, costs)
+            # Over free and margin cells only, so obstacles stay readable under the heat.
+            heat = np.ma.masked_where((costs <= 0) | grid.blocked, costs)
             image = ax.imshow(
                 heat.T,
                 origin="lower",
