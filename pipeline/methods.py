@@ -36,6 +36,13 @@ class _Frame:
         self.fp = fp
         self.out = FrameOutcome(fp.frame)
         self.start = time.perf_counter()
+        self.waited = 0.0
+
+    def wait(self, event) -> None:
+        """Wait for the fused people (pass 1's end); the wait counts as no one's time."""
+        t = time.perf_counter()
+        event.wait()
+        self.waited += time.perf_counter() - t
 
     def call(self, reasoner: Reasoner, call: ReasonerCall) -> CallOutcome:
         t = time.perf_counter()
@@ -69,9 +76,8 @@ class _Frame:
 
     def done(self, observations: list[Observation]):
         self.out.observations = observations
-        self.out.pipeline_s = (
-            time.perf_counter() - self.start - self.out.reasoner_s + sum(self.fp.seconds.values())
-        )
+        elapsed = time.perf_counter() - self.start - self.waited
+        self.out.pipeline_s = elapsed - self.out.reasoner_s + sum(self.fp.seconds.values())
         return self.out
 
 
@@ -83,19 +89,23 @@ def _states(fp: FramePerception, descriptions: dict) -> dict[str, str]:
     return {p.node: descriptions[p.mark].physical_state for p in fp.people if p.mark in descriptions}
 
 
-def reason(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, *, one_call: bool = False):
+def reason(
+    model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, people_ready, *, one_call=False
+):
     from pipeline.run import frame_context
 
     f = _Frame(fp)
-    ctx = frame_context(model, fp)
+    if reasoner.uses_context:
+        f.wait(people_ready)
+    ctx = frame_context(model, fp) if reasoner.uses_context else None
     if one_call:
         answer = f.call(reasoner, describe_propose_call(fp, ctx)).value
         descriptions = _descriptions(answer)
     else:
         described = f.call(reasoner, describe_call(fp, ctx)).value
         descriptions = _descriptions(described)
-        ctx = frame_context(model, fp)
-        ctx.descriptions.update(descriptions)
+        if ctx is not None:
+            ctx.descriptions.update(descriptions)
         answer = f.call(reasoner, propose_call(fp, ctx, described)).value
     f.out.descriptions = _states(fp, descriptions)
     if answer is None:
@@ -103,7 +113,9 @@ def reason(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, *,
     observations, remote, ungrounded = ground(fp, answer)
     if ungrounded:
         f.record("ungrounded", items=ungrounded)
-    observations += _solve_remote(f, model, reasoner, fp, config, remote, descriptions)
+    if remote:
+        f.wait(people_ready)  # the context estimator renders every other person too
+        observations += _solve_remote(f, model, reasoner, fp, config, remote, descriptions)
     return f.done(observations)
 
 
@@ -164,16 +176,19 @@ def _solve_remote(
     return out
 
 
-def reason_wobd(model, reasoner, fp, config):
-    return reason(model, reasoner, fp, config, one_call=True)
+def reason_wobd(model, reasoner, fp, config, people_ready):
+    return reason(model, reasoner, fp, config, people_ready, one_call=True)
 
 
-def cgh(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig):
+def cgh(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, people_ready):
     from pipeline.run import frame_context
 
     f = _Frame(fp)
-    ctx = frame_context(model, fp, cooccurring_pairs(fp))
-    answer = f.call(reasoner, relate_call(fp, ctx)).value
+    pairs = cooccurring_pairs(fp)
+    if reasoner.uses_context:
+        f.wait(people_ready)
+    ctx = frame_context(model, fp, pairs) if reasoner.uses_context else None
+    answer = f.call(reasoner, relate_call(fp, ctx, pairs)).value
     if answer is None:
         return f.done([])
     observations, _, ungrounded = ground(fp, answer, source="relate")

@@ -11,6 +11,7 @@ files are listed in docs/pipeline.md.
 from __future__ import annotations
 
 import json
+import threading
 import time
 from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
@@ -67,30 +68,43 @@ def run_pipeline(
     reasoner = make_reasoner(config.reasoner.name, config=config.reasoner, cache_dir=cache)
     try:
         model = SceneModel.prepare(dataset, config, out, progress)
-        perceptions = model.perceive_all(progress)
-        with_people = [p for p in perceptions if p.people]
-        outcomes = _reason_all(model, reasoner, with_people, config, progress)
+        perceptions, outcomes = _perceive_and_reason(model, reasoner, config, progress)
     finally:
         reasoner.close()
     return _write(out, dataset, model, config, reasoner, perceptions, outcomes, time.perf_counter() - start)
 
 
-def _reason_all(
-    model: SceneModel, reasoner, frames: list[FramePerception], config: RunConfig, progress: bool
-):
+def _perceive_and_reason(model: SceneModel, reasoner, config: RunConfig, progress: bool):
+    """Perception on this thread; each frame with people goes to the pool as soon as it is
+    perceived. Frames wait on `people_ready` only where they need the fused people."""
     from pipeline.methods import METHODS
 
     method = METHODS[config.method]
-    with (
-        _bar(len(frames), progress, "reasoning") as tick,
-        ThreadPoolExecutor(config.reasoner.concurrency) as pool,
-    ):
-        futures = [pool.submit(method, model, reasoner, fp, config) for fp in frames]
-        outcomes = []
-        for f in futures:
-            outcomes.append(f.result())
-            tick()
-    return outcomes
+    people_ready = threading.Event()
+    perceptions: list[FramePerception] = []
+    futures = []
+    total = len(model.dataset.frames[:: config.frame_stride])
+    pool = ThreadPoolExecutor(config.reasoner.concurrency, thread_name_prefix="reason")
+    try:
+        with _bar(total, progress, "perception") as tick:
+            for fp in model.perceive_frames():
+                perceptions.append(fp)
+                if fp.people:
+                    futures.append(pool.submit(method, model, reasoner, fp, config, people_ready))
+                tick()
+        model.finish_people()
+        people_ready.set()
+        with _bar(len(futures), progress, "reasoning") as tick:
+            outcomes = []
+            for f in futures:
+                outcomes.append(f.result())
+                tick()
+    except BaseException:
+        people_ready.set()  # let waiting frames finish rather than hang
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return perceptions, outcomes
 
 
 def _bar(total: int, show: bool, label: str):

@@ -79,20 +79,13 @@ class SceneModel:
         return model
 
     # -- pass 1 ---------------------------------------------------------------------------
-    def perceive_all(self, progress: bool) -> list[FramePerception]:
-        from pipeline.run import _bar
-
-        frames = self.dataset.frames[:: self.config.frame_stride]
-        out: list[FramePerception] = []
+    def perceive_frames(self):
+        """Pass 1, one frame at a time (a generator); call `finish_people` after the last."""
         prev: tuple[int, np.ndarray] | None = None  # (frame, rgb) of the last frame read
-        with _bar(len(frames), progress, "perception") as tick:
-            for frame in frames:
-                fp, rgb = self.perceive(frame, prev)
-                out.append(fp)
-                prev = (frame, rgb) if rgb is not None else None
-                tick()
-        self._finish_people(out)
-        return out
+        for frame in self.dataset.frames[:: self.config.frame_stride]:
+            fp, rgb = self.perceive(frame, prev)
+            prev = (frame, rgb) if rgb is not None else None
+            yield fp
 
     def perceive(self, frame: int, prev) -> tuple[FramePerception, np.ndarray | None]:
         from pipeline.geometry import backproject
@@ -172,7 +165,8 @@ class SceneModel:
         return encode_jpeg(draw_marks(rgb, people), 90), encode_jpeg(draw_marks(rgb, every), 90)
 
     # -- after pass 1 ---------------------------------------------------------------------
-    def _finish_people(self, perceptions: list[FramePerception]) -> None:
+    def finish_people(self) -> None:
+        """The fused people, their shapes and contacts, and every entity the people may see."""
         from scipy.spatial import cKDTree
 
         from pipeline.geometry import voxel_down

@@ -33,17 +33,19 @@ def _people(fp: FramePerception) -> str:
     return ", ".join(str(p.mark) for p in fp.people)
 
 
-def describe_call(fp: FramePerception, ctx: FrameContext) -> ReasonerCall:
+def describe_call(fp: FramePerception, ctx: FrameContext | None) -> ReasonerCall:
     return ReasonerCall("describe", Descriptions, {"people": _people(fp)}, (fp.image_people,), ctx)
 
 
-def propose_call(fp: FramePerception, ctx: FrameContext, descriptions: Descriptions | None) -> ReasonerCall:
+def propose_call(
+    fp: FramePerception, ctx: FrameContext | None, descriptions: Descriptions | None
+) -> ReasonerCall:
     text = descriptions.model_dump_json() if descriptions is not None else '{"people":[]}'
     variables = {"entities": _entities(fp), "descriptions": text}
     return ReasonerCall("propose", Proposals, variables, (fp.image_all,), ctx)
 
 
-def describe_propose_call(fp: FramePerception, ctx: FrameContext) -> ReasonerCall:
+def describe_propose_call(fp: FramePerception, ctx: FrameContext | None) -> ReasonerCall:
     variables = {"people": _people(fp), "entities": _entities(fp)}
     return ReasonerCall("describe_propose", DescribedProposals, variables, (fp.image_all,), ctx)
 
@@ -53,8 +55,8 @@ def cooccurring_pairs(fp: FramePerception) -> list[tuple[int, int]]:
     return [(p.mark, m.mark) for p in fp.people for m in fp.marks if m.mark != p.mark]
 
 
-def relate_call(fp: FramePerception, ctx: FrameContext) -> ReasonerCall:
-    variables = {"entities": _entities(fp), "pairs": json.dumps(list(ctx.pairs), separators=(",", ":"))}
+def relate_call(fp: FramePerception, ctx: FrameContext | None, pairs: list[tuple[int, int]]) -> ReasonerCall:
+    variables = {"entities": _entities(fp), "pairs": json.dumps(pairs, separators=(",", ":"))}
     return ReasonerCall("relate", PairRelations, variables, (fp.image_all,), ctx)
 
 

@@ -84,6 +84,7 @@ def match_heads(heads: list, person_masks: list[np.ndarray]) -> list[int | None]
     out: list[int | None] = []
     for head in heads:
         x0, y0, x1, y1 = (round(v) for v in head.box)
+        x1, y1 = x1 + 1, y1 + 1  # head boxes are inclusive
         best, best_n = None, 0
         for i, mask in enumerate(person_masks):
             n = int(mask[max(0, y0) : max(0, y1), max(0, x0) : max(0, x1)].sum())
@@ -107,6 +108,7 @@ def mouth_motion(
     this one with depth and both poses (the residual in the mouth band minus the brow band's)."""
     h, w = depth.shape
     x0, y0, x1, y1 = (round(v) for v in box)
+    x1, y1 = x1 + 1, y1 + 1  # head boxes are inclusive
     x0, x1, y0, y1 = max(0, x0), min(w, x1), max(0, y0), min(h, y1)
     if x1 - x0 < 3 or y1 - y0 < 4:
         return None

@@ -53,6 +53,10 @@ class Reasoner(ABC):
 
     name: str = ""
     model: str = ""
+    # Whether answers depend on `ReasonerCall.context` (the fused people, known only once every
+    # frame is perceived). A reasoner that reads only prompts and images starts on a frame as
+    # soon as that frame is perceived, overlapping the model's latency with our own work.
+    uses_context: bool = False
 
     @abstractmethod
     def call(self, call: ReasonerCall) -> CallOutcome: ...

@@ -115,6 +115,7 @@ def _person_phrase(person: PersonCue, target_speaking: bool, use_face: bool) -> 
 class CuesReasoner(Reasoner):
     name = "cues"
     model = "cues-1"
+    uses_context = True
 
     def __init__(self, config=None, cache_dir=None) -> None:
         self.config = config
