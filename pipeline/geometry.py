@@ -227,11 +227,13 @@ def mask_cloud(
     eps: float = DBSCAN_EPS,
     min_points: int = DBSCAN_MIN_POINTS,
     pixel_weighted: bool = False,
+    denoise: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """One detection's denoised cloud: back-project, voxel-downsample, keep the largest cluster.
 
     Returns (points (N, 3), colours (N, 3) float 0-255, pixels behind the kept points). Colours
-    are zeros without `rgb`. `pixel_weighted` sizes clusters by pixels rather than voxels.
+    are zeros without `rgb`. `pixel_weighted` sizes clusters by pixels rather than voxels;
+    without `denoise` every voxel is kept (no DBSCAN).
     """
     rows, cols = masked_pixels(mask, depth, stride, edges)
     if len(rows) == 0:
@@ -239,5 +241,7 @@ def mask_cloud(
     world = pixels_to_world(rows, cols, depth, K, camera_to_world)
     colors = np.zeros_like(world) if rgb is None else np.asarray(rgb)[rows, cols].astype(np.float64)
     points, colors, counts = voxel_down(world, voxel, colors, weights=True)
+    if not denoise:
+        return points, colors, int(counts.sum())
     keep = largest_cluster(points, eps, min_points, counts if pixel_weighted else None)
     return points[keep], colors[keep], int(counts[keep].sum())

@@ -43,6 +43,9 @@ from s3dsg.ply import CLOUD_DTYPE, encode_ply
 MATCH_OVERLAP = 0.25  # a detection joins a node when this share of its points lies on the node
 MERGE_OVERLAP = 0.7  # ConceptGraphs' merge_overlap_thresh
 MIN_POINTS = 16  # ConceptGraphs' min_points_threshold: smaller detections are dropped
+# ConceptGraphs' BG_CLASSES: each is one node per map, every detection of it merged in.
+BACKGROUND_CLASSES = frozenset({"wall", "floor", "ceiling"})
+FLUSH_POINTS = 200_000  # a background node re-voxelises its pending points past this many
 
 
 @dataclass
@@ -56,6 +59,7 @@ class _Node:
     _tree: object = None
     _bounds: tuple[np.ndarray, np.ndarray] | None = None
     _radius: float | None = None
+    pending: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
 
     def tree(self):
         from scipy.spatial import cKDTree
@@ -75,11 +79,24 @@ class _Node:
             self._bounds = bounds(self.points)
         return self._bounds
 
-    def absorb(self, points: np.ndarray, colors: np.ndarray, voxel: float) -> None:
-        """Union of both clouds, voxel-downsampled again (ConceptGraphs' merge_obj2_into_obj1)."""
+    def absorb(self, points: np.ndarray, colors: np.ndarray, voxel: float, lazy: bool = False) -> None:
+        """Union of both clouds, voxel-downsampled again (ConceptGraphs' merge_obj2_into_obj1).
+
+        `lazy` (background nodes, never matched by overlap) queues the points and reduces them
+        in batches: a whole floor re-voxelised every frame would dominate the build."""
+        self.pending.append((points, colors))
+        if not lazy or sum(len(p) for p, _ in self.pending) > FLUSH_POINTS:
+            self.flush(voxel)
+
+    def flush(self, voxel: float) -> None:
+        if not self.pending:
+            return
         self.points, self.colors = voxel_down(
-            np.concatenate([self.points, points]), voxel, np.concatenate([self.colors, colors])
+            np.concatenate([self.points, *(p for p, _ in self.pending)]),
+            voxel,
+            np.concatenate([self.colors, *(c for _, c in self.pending)]),
         )
+        self.pending = []
         self._tree = self._bounds = self._radius = None
 
 
@@ -103,11 +120,13 @@ def build_map(
     min_detections: int = 1,
     eps: float = DBSCAN_EPS,
     dbscan_min_points: int = DBSCAN_MIN_POINTS,
+    background_classes: frozenset[str] = BACKGROUND_CLASSES,
 ) -> ObjectMap:
     """Fuse `detector`'s detections over `dataset` (a RobotDataset) into a map written to `out`.
 
     Writes `out` (map.json) and `map_clouds/<id>.ply` beside it, the clouds first, so a map
-    file always finds its clouds. Same inputs, same bytes.
+    file always finds its clouds. Same inputs, same bytes. Classes in `background_classes`
+    (walls, floors, ceilings) each make one node, as ConceptGraphs' background objects.
     """
     if voxel <= 0:
         raise InputError(f"voxel size must be positive, got {voxel}")
@@ -116,6 +135,7 @@ def build_map(
     K = dataset.intrinsics
     stride = auto_stride(K.width)
     nodes: list[_Node] = []
+    background: dict[str, int] = {}  # background class -> its node's index
     frames = dataset.frames[::frame_stride]
     with _progress(len(frames), progress) as tick:
         for frame in frames:
@@ -124,28 +144,39 @@ def build_map(
                 depth, rgb, pose = dataset.depth(frame), dataset.rgb(frame), dataset.poses[frame]
                 observed = []
                 for det in detections:
+                    # A background class is one node whatever its parts, so no cluster is
+                    # singled out (and DBSCAN over a whole floor would dominate the build).
+                    bg = _is_background(det.class_name, background_classes)
                     points, colors, _ = mask_cloud(
                         det.mask, depth, rgb, K, pose, voxel=voxel, stride=stride, eps=eps,
-                        min_points=dbscan_min_points,
+                        min_points=dbscan_min_points, denoise=not bg,
                     )  # fmt: skip
                     if len(points) >= min_points:
                         observed.append((det, points, colors))
                 # Match the whole frame against the map as it stood before it (as ConceptGraphs).
+                is_bg = [_is_background(det.class_name, background_classes) for det, _, _ in observed]
                 matches = [
-                    _best_node(nodes, det.class_name, pts, voxel, match_overlap) for det, pts, _ in observed
+                    None if bg else _best_node(nodes, det.class_name, pts, voxel, match_overlap)
+                    for (det, pts, _), bg in zip(observed, is_bg, strict=True)
                 ]
-                for (det, points, colors), match in zip(observed, matches, strict=True):
+                for (det, points, colors), match, bg in zip(observed, matches, is_bg, strict=True):
+                    if bg:
+                        match = background.get(det.class_name)
                     if match is None:
                         nodes.append(_Node(det.class_name, points, colors, {frame}, 1, float(det.confidence)))
+                        if bg:
+                            background[det.class_name] = len(nodes) - 1
                         continue
                     node = nodes[match]
-                    node.absorb(points, colors, voxel)
+                    node.absorb(points, colors, voxel, lazy=bg)
                     node.frames.add(frame)
                     node.n_detections += 1
                     node.confidence = max(node.confidence, float(det.confidence))
             if tick:
                 tick(len(nodes))
-    nodes = _merge_pass(nodes, voxel, merge_overlap)
+    for node in nodes:
+        node.flush(voxel)
+    nodes = _merge_pass(nodes, voxel, merge_overlap, background_classes)
     nodes = [n for n in nodes if len(n.points) >= min_points and n.n_detections >= min_detections]
     return _write(dataset, detector, nodes, Path(out), voxel)
 
@@ -164,11 +195,19 @@ def _best_node(
     return best
 
 
-def _merge_pass(nodes: list[_Node], voxel: float, threshold: float) -> list[_Node]:
+def _is_background(class_name: str, background_classes: frozenset[str]) -> bool:
+    return class_name.strip().lower() in background_classes
+
+
+def _merge_pass(
+    nodes: list[_Node], voxel: float, threshold: float, background_classes: frozenset[str]
+) -> list[_Node]:
     """Merge same-class nodes whose clouds overlap (either way) by `threshold`, until none do."""
     while True:
         pairs = []
         for i, a in enumerate(nodes):
+            if _is_background(a.class_name, background_classes):
+                continue  # already one node per class
             for j in range(i + 1, len(nodes)):
                 b = nodes[j]
                 margin = max(a.radius(voxel), b.radius(voxel))
