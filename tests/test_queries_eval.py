@@ -192,7 +192,9 @@ def test_open_clip_loads_a_local_checkpoint(tmp_path: Path) -> None:
         "text_cfg": {"context_length": 77, "vocab_size": 49408, "width": 32, "heads": 2, "layers": 1},
     }
     (tmp_path / "s3dsg-tiny-clip.json").write_text(json.dumps(config))
-    open_clip.add_model_config(tmp_path / "s3dsg-tiny-clip.json")
+    config["text_cfg"]["width"] = 48
+    (tmp_path / "s3dsg-tiny-clip-wide.json").write_text(json.dumps(config))
+    open_clip.add_model_config(tmp_path)
     torch.manual_seed(0)
     model = open_clip.create_model("s3dsg-tiny-clip", pretrained=None).eval()
     checkpoint = tmp_path / "tiny.pt"
@@ -212,7 +214,7 @@ def test_open_clip_loads_a_local_checkpoint(tmp_path: Path) -> None:
     assert FeatureBaseline(graph, encoder, "fav").rank("Who watches TV?", 1) == ["person_a"]
     # weights of another architecture are refused with one message
     with pytest.raises(InputError, match="not an open_clip"):
-        make_encoder("open_clip", checkpoint, "RN50")
+        make_encoder("open_clip", checkpoint, "s3dsg-tiny-clip-wide")
 
 
 def test_encoder_table_refuses_unknown_names() -> None:

@@ -116,7 +116,7 @@ class OpenClipEncoder(TextEncoder):
             raise InputError(f"unknown open_clip model {self.model_name!r}; see open_clip.list_models()")
         try:
             self._model = open_clip.create_model(self.model_name, pretrained=str(path))
-        except (RuntimeError, KeyError, ValueError) as exc:  # weights of another architecture, a bad file
+        except (AssertionError, RuntimeError, KeyError, ValueError) as exc:  # another architecture's weights
             raise InputError(f"{path}: not an open_clip {self.model_name} checkpoint: {exc}") from None
         self._model.eval()
         self._tokenizer = open_clip.get_tokenizer(self.model_name)
