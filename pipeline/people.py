@@ -59,6 +59,7 @@ class _Track:
     colors: np.ndarray
     frames: list[int] = field(default_factory=list)
     _tree: object = None
+    _radius: float | None = None
 
     def tree(self):
         from scipy.spatial import cKDTree
@@ -66,6 +67,12 @@ class _Track:
         if self._tree is None:
             self._tree = cKDTree(self.points)
         return self._tree
+
+    def radius(self, voxel: float) -> float:
+        """Overlap radius into the track: the voxel size, or its point spacing when coarser."""
+        if self._radius is None:
+            self._radius = max(voxel, cloud_spacing(self.tree()))
+        return self._radius
 
 
 def footprint_share(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> float:
@@ -128,8 +135,7 @@ class PeopleTracker:
         for i, (points, _) in clouds.items():
             box = bounds(points)
             for t, track in enumerate(self._tracks):
-                radius = max(self.voxel, cloud_spacing(track.tree()))
-                share = overlap_ratio(points, track.tree(), radius)
+                share = overlap_ratio(points, track.tree(), track.radius(self.voxel))
                 if share >= self.min_overlap:
                     pairs.append((1.0 + share, i, t))  # point overlap outranks footprint
                 else:
@@ -150,7 +156,7 @@ class PeopleTracker:
                 track.points, track.colors = voxel_down(
                     np.concatenate([track.points, points]), self.voxel, np.concatenate([track.colors, colors])
                 )
-                track._tree = None
+                track._tree = track._radius = None
             else:
                 track = _Track(f"person_{len(self._tracks) + 1}", points, colors)
                 self._tracks.append(track)

@@ -180,6 +180,33 @@ def test_two_separate_detections_of_a_class_make_two_nodes(dataset, tmp_path) ->
     assert _inside(node_cloud(tmp_path / "map.json", sofas[1]), "table") > 0.99
 
 
+def test_merge_pass_joins_fragments_seen_apart_but_not_things_seen_together() -> None:
+    from pipeline.mapping.fuse import _merge_pass, _Node
+
+    grid = np.stack(np.meshgrid(np.arange(0, 0.5, 0.025), np.arange(0, 0.5, 0.025), [0.0]), -1).reshape(-1, 3)
+    up = np.array([0.0, 0.0, 1.0])
+    top, far = grid + 0.7 * up, grid + 0.7 * up + [3.0, 0, 0]
+    leg = grid[:40] * [1, 0.1, 0] + 0.62 * up
+
+    def nodes(frames_leg: set[int]) -> list[_Node]:
+        return [
+            _Node("table", top, np.zeros_like(top), {0, 1}),
+            _Node("table", leg, np.zeros_like(leg), frames_leg),  # 8 cm below the top
+            _Node("table", far, np.zeros_like(far), {2}),  # another table, 3 m away
+            _Node("chair", leg + 0.01 * up, np.zeros_like(leg), {5}),  # another class
+        ]
+
+    merged = _merge_pass(nodes({2, 3}), 0.025, 0.7, frozenset(), join_gap=0.1)
+    assert [(n.class_name, n.frames) for n in merged] == [
+        ("table", {0, 1, 2, 3}),
+        ("table", {2}),
+        ("chair", {5}),
+    ]
+    # seen in the same frame as the top, the leg is a second thing (a detector told them apart)
+    assert len(_merge_pass(nodes({1, 3}), 0.025, 0.7, frozenset(), join_gap=0.1)) == 4
+    assert len(_merge_pass(nodes({2, 3}), 0.025, 0.7, frozenset(), join_gap=None)) == 4
+
+
 def test_map_index_matches_a_frame_detection_to_its_node(dataset, built) -> None:
     object_map, path = built
     index = MapIndex(object_map, path)

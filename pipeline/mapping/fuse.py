@@ -121,12 +121,14 @@ def build_map(
     eps: float = DBSCAN_EPS,
     dbscan_min_points: int = DBSCAN_MIN_POINTS,
     background_classes: frozenset[str] = BACKGROUND_CLASSES,
+    join_fragments: bool = True,
 ) -> ObjectMap:
     """Fuse `detector`'s detections over `dataset` (a RobotDataset) into a map written to `out`.
 
     Writes `out` (map.json) and `map_clouds/<id>.ply` beside it, the clouds first, so a map
     file always finds its clouds. Same inputs, same bytes. Classes in `background_classes`
     (walls, floors, ceilings) each make one node, as ConceptGraphs' background objects.
+    `join_fragments` adds our merge of same-class fragments (see `_merge_pass`).
     """
     if voxel <= 0:
         raise InputError(f"voxel size must be positive, got {voxel}")
@@ -176,7 +178,7 @@ def build_map(
                 tick(len(nodes))
     for node in nodes:
         node.flush(voxel)
-    nodes = _merge_pass(nodes, voxel, merge_overlap, background_classes)
+    nodes = _merge_pass(nodes, voxel, merge_overlap, background_classes, eps if join_fragments else None)
     nodes = [n for n in nodes if len(n.points) >= min_points and n.n_detections >= min_detections]
     return _write(dataset, detector, nodes, Path(out), voxel)
 
@@ -199,10 +201,24 @@ def _is_background(class_name: str, background_classes: frozenset[str]) -> bool:
     return class_name.strip().lower() in background_classes
 
 
+def _touch(a: _Node, b: _Node, gap: float) -> bool:
+    """Whether some point of one node lies within `gap` of the other's."""
+    small, large = (a, b) if len(a.points) <= len(b.points) else (b, a)
+    dist, _ = large.tree().query(small.points, k=1, distance_upper_bound=gap)
+    return bool(np.isfinite(dist).any())
+
+
 def _merge_pass(
-    nodes: list[_Node], voxel: float, threshold: float, background_classes: frozenset[str]
+    nodes: list[_Node],
+    voxel: float,
+    threshold: float,
+    background_classes: frozenset[str],
+    join_gap: float | None = None,
 ) -> list[_Node]:
-    """Merge same-class nodes whose clouds overlap (either way) by `threshold`, until none do."""
+    """Merge same-class nodes until none qualify: clouds that overlap (either way) by `threshold`
+    (ConceptGraphs), then, with `join_gap`, fragments: clouds within `join_gap` of each other
+    (one DBSCAN cluster, were they seen together) never detected in the same frame (a detector
+    that saw both at once saw two things)."""
     while True:
         pairs = []
         for i, a in enumerate(nodes):
@@ -210,7 +226,7 @@ def _merge_pass(
                 continue  # already one node per class
             for j in range(i + 1, len(nodes)):
                 b = nodes[j]
-                margin = max(a.radius(voxel), b.radius(voxel))
+                margin = max(a.radius(voxel), b.radius(voxel), join_gap or 0.0)
                 if a.class_name != b.class_name or not bounds_touch(a.bounds(), b.bounds(), margin):
                     continue
                 score = max(
@@ -219,6 +235,8 @@ def _merge_pass(
                 )
                 if score >= threshold:
                     pairs.append((-score, i, j))
+                elif join_gap and not (a.frames & b.frames) and _touch(a, b, join_gap):
+                    pairs.append((0.0, i, j))  # after every overlap merge of the round
         if not pairs:
             return nodes
         merged: set[int] = set()
