@@ -8,7 +8,7 @@ Composes benchmark homes (`synth.compose.compose(load_config('benchmark'), seed)
 person-to-person SPEAK, LISTEN or INTERACT edge). In each it plans both paths with the
 default NavigationConfig on the ground-truth graph and the scene's occupancy, for `--pairs`
 random start/goal pairs (free cells of the largest free region, at least 3 m apart) and
-`--across` pairs placed on opposite sides of a conversation (1 to 2.5 m from its midpoint).
+`--across` pairs placed on opposite sides of a conversation (0.8 to 3 m from its midpoint).
 Prints one row per pair and a summary: time to the first solution and to the reported one,
 and the social path's extra length against the social cost it avoids.
 """
@@ -71,18 +71,34 @@ def across_pairs(grid, segments, count: int, rng: np.random.Generator) -> list[t
     """Start and goal on opposite sides of a person-to-person segment, near its midpoint."""
     talks = [s for s in segments if s.frame in CONVERSATION]
     pairs, tries = [], 0
-    while talks and len(pairs) < count and tries < 2000:
+    while talks and len(pairs) < count and tries < 5000:
         tries += 1
         seg = talks[int(rng.integers(len(talks)))]
         a, b = np.asarray(seg.a), np.asarray(seg.b)
         mid, along = (a + b) / 2, (b - a) / max(np.hypot(*(b - a)), 1e-9)
         normal = np.array([-along[1], along[0]])
         offset = rng.uniform(-0.4, 0.4) * np.hypot(*(b - a)) * along
-        p = mid + offset + normal * rng.uniform(1.0, 2.5)
-        q = mid - offset - normal * rng.uniform(1.0, 2.5)
+        p = mid + offset + normal * rng.uniform(0.8, 3.0)
+        q = mid - offset - normal * rng.uniform(0.8, 3.0)
         if grid.free(np.stack([p, q])).all() and grid.connected(tuple(p), tuple(q)):
             pairs.append((tuple(np.round(p, 3)), tuple(np.round(q, 3)), "across"))
     return pairs
+
+
+def must_cross(grid, segments, start, goal) -> bool:
+    """Whether every free route from start to goal meets some interaction segment: with the
+    segments drawn into the grid as walls, the two fall apart."""
+    from scipy import ndimage
+
+    walls = grid.inflated.copy()
+    for seg in segments:
+        a, b = np.asarray(seg.a), np.asarray(seg.b)
+        n = int(np.hypot(*(b - a)) / (grid.resolution / 4)) + 2
+        i, j, inside = grid.cells(a + np.linspace(0, 1, n)[:, None] * (b - a))
+        walls[i[inside], j[inside]] = True
+    labels, _ = ndimage.label(~walls, structure=np.ones((3, 3), bool))
+    i, j, _ = grid.cells(np.asarray([start, goal], float))
+    return bool(labels[i[0], j[0]] == 0 or labels[i[0], j[0]] != labels[i[1], j[1]])
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -123,7 +139,8 @@ def summarise(rows: list[dict], label: str) -> None:
     print(
         f"  shortest crosses a segment: {sum(r['shortest_crosses'] for r in rows)}/{len(rows)}; "
         f"social crosses: {sum(r['social_crosses'] for r in rows)}/{len(rows)}; "
-        f"shortest meets social cost: {len(met)}/{len(rows)}"
+        f"shortest meets social cost: {len(met)}/{len(rows)}; "
+        f"no route avoids every segment: {sum(r['must_cross'] for r in rows)}/{len(rows)}"
     )
     if met:
         extra_m = [r["social_length"] - r["shortest_length"] for r in met]
@@ -180,13 +197,15 @@ def main() -> None:
                 "social_reported_s": o.timing.reported_s,
                 "total_reported_s": res.comparison.total_reported_s,
                 "stopped_by": [s.timing.stopped_by, o.timing.stopped_by],
+                "must_cross": must_cross(grid, segments, start, goal),
             }
             rows.append(row)
             print(
                 f"  {kind:6s} ({start[0]:5.2f},{start[1]:5.2f})->({goal[0]:5.2f},{goal[1]:5.2f}) "
                 f"len {row['shortest_length']:5.2f}/{row['social_length']:5.2f} m  "
                 f"cost {row['shortest_cost']:5.3f}/{row['social_cost']:5.3f}  "
-                f"cross {int(row['shortest_crosses'])}/{int(row['social_crosses'])}  "
+                f"cross {int(row['shortest_crosses'])}/{int(row['social_crosses'])}"
+                f"{'!' if row['must_cross'] else ' '} "
                 f"first {row['shortest_first_s']:.3f}/{row['social_first_s']:.3f} s  "
                 f"reported {row['shortest_reported_s']:.3f}/{row['social_reported_s']:.3f} s  "
                 f"{'/'.join(row['stopped_by'])}"

@@ -281,6 +281,15 @@ def test_an_unreachable_goal_is_refused():
         plan_path(grid, START, GOAL, FAST)
 
 
+def test_no_path_within_the_time_limit_is_refused():
+    grid = from_scene(two_rooms(), OccupancyConfig(robot_radius=0.2))  # through the door: not a straight line
+    tiny = FAST.model_copy(update={"time_limit": 1e-9})
+    with pytest.raises(
+        InputError, match=r"no path from \(2.5, 2.5\) to \(6, 1.5\) found by the shortest search"
+    ):
+        plan_path(grid, (2.5, 2.5), (6.0, 1.5), tiny)
+
+
 def test_polyline_distance_and_crossing():
     path = np.array([(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)])
     assert crosses(path, np.array([1.0, -1.0]), np.array([1.0, 1.0]))
