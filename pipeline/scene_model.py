@@ -16,8 +16,12 @@ from pipeline.reason.observations import Contact, PersonGeometry
 from pipeline.reason.perception import FramePerception, Mark, PersonInFrame, match_heads, mouth_motion
 
 RENDER_VOXEL = 0.05  # clouds are thinned to this for the people's views (SOI changes little)
-CONTACT_M = 0.06  # a body point this near a map node's point touches it
+CONTACT_M = 0.12  # a map node's point this near the body touches it (seats hide under the thighs)
 OBJECT_STRIDE = 4  # pixel stride when grounding a detection in the map
+HEAD_TOP = 0.1  # metres from the head's centre to its top
+BENEATH_XY = 0.2  # metres around the body's footprint searched for what it rests on
+BENEATH_Z = (-0.4, 0.15)  # metres below and above the body's lowest point
+MIN_FACE_SAMPLES = 3  # well-registered face readings needed to judge speech over the sequence
 
 
 @dataclass
@@ -35,6 +39,7 @@ class SceneModel:
     centres: dict[str, np.ndarray] = field(default_factory=dict)
     people: list = field(default_factory=list)
     head_tracks: dict[str, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
+    mouth_motions: dict[str, list[float | None]] = field(default_factory=dict)
     map_seconds: float = 0.0
 
     @classmethod
@@ -140,6 +145,7 @@ class SceneModel:
                     rgb, depth, prev_rgb, k, pose, prev_pose, head.box, person_masks[which]
                 )
             self.head_tracks.setdefault(person.node, []).append((person.head.position, person.head.gaze))
+            self.mouth_motions.setdefault(person.node, []).append(person.mouth_motion)
         t_heads = time.perf_counter()
         image_people, image_all = self._marker_images(rgb, marks, masks)
         t_marks = time.perf_counter()
@@ -190,7 +196,15 @@ class SceneModel:
             self.entities.append(
                 SceneEntity(person.id, "person", voxel_down(pts, RENDER_VOXEL), RENDER_VOXEL, True)
             )
-            self.geometry[person.id] = person_geometry(person.id, pts, trees)
+            heads = [p[2] for p, _ in self.head_tracks.get(person.id, [])]
+            motion = [m for m in self.mouth_motions.get(person.id, []) if m is not None]
+            self.geometry[person.id] = person_geometry(
+                person.id,
+                pts,
+                trees,
+                float(np.median(heads)) + HEAD_TOP if heads else None,
+                float(np.median(motion)) if len(motion) >= MIN_FACE_SAMPLES else None,
+            )
 
     @property
     def glossary(self) -> str:
@@ -224,16 +238,42 @@ class SceneModel:
         return g / (np.linalg.norm(g) + 1e-12)
 
 
-def person_geometry(node: str, points: np.ndarray, trees: dict) -> PersonGeometry:
-    """Height, extents and the map nodes the body touches."""
+def person_geometry(
+    node: str,
+    points: np.ndarray,
+    trees: dict,
+    head_top: float | None = None,
+    mouth_motion: float | None = None,
+) -> PersonGeometry:
+    """Height, extents, the map nodes the body touches, and the face's motion over the sequence.
+
+    The head's height comes from the head observations where there are any: a body seen only
+    in part (cut by the image's edge) has a cloud lower than its head."""
     lower, upper = points.min(0), points.max(0)
     extent = upper - lower
+    top = max(float(upper[2]), head_top) if head_top is not None else float(upper[2])
     contacts = []
     for other, (class_name, tree) in sorted(trees.items()):
-        d, _ = tree.query(points, distance_upper_bound=CONTACT_M)
-        near = np.isfinite(d)
+        if not _near_box(tree, lower - CONTACT_M, upper + CONTACT_M):
+            continue
+        near = tree.query_ball_point(points, CONTACT_M, return_length=True) > 0
         if near.sum() >= 3:
             contacts.append(Contact(other, class_name, int(near.sum()), float(points[near, 2].mean())))
+    beneath = []
+    lo = np.array([lower[0] - BENEATH_XY, lower[1] - BENEATH_XY, lower[2] + BENEATH_Z[0]])
+    hi = np.array([upper[0] + BENEATH_XY, upper[1] + BENEATH_XY, lower[2] + BENEATH_Z[1]])
+    for other, (class_name, tree) in sorted(trees.items()):
+        if not _near_box(tree, lo, hi):
+            continue
+        inside = np.all((tree.data >= lo) & (tree.data <= hi), axis=1)
+        if inside.sum() >= 3:
+            beneath.append(Contact(other, class_name, int(inside.sum()), float(tree.data[inside, 2].mean())))
+    horizontal = float(max(extent[0], extent[1]))
     return PersonGeometry(
-        node, float(upper[2]), float(max(extent[0], extent[1])), float(extent[2]), tuple(contacts)
+        node, top, horizontal, float(top - lower[2]), tuple(contacts), mouth_motion, tuple(beneath)
     )
+
+
+def _near_box(tree, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Whether a KD-tree's bounds meet the box [lower, upper]."""
+    return bool(np.all(tree.maxes >= lower) and np.all(tree.mins <= upper))

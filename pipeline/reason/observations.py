@@ -33,6 +33,8 @@ class PersonGeometry:
     extent_xy: float  # largest horizontal extent
     extent_z: float
     contacts: tuple[Contact, ...] = ()
+    mouth_motion: float | None = None  # median over the sequence's well-registered face readings
+    beneath: tuple[Contact, ...] = ()  # map nodes with points under and around the body's lowest part
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from pipeline.reason.context import HeadPose
 
 MOUTH_SHARE = 0.45  # lower part of the head box where the mouth moves
 BROW_SHARE = 0.35  # upper part: still in every face, the registration noise reference
+BROW_MAX = 1.0  # grey levels: a brow band that changed more than this was not registered well
 
 
 @dataclass
@@ -138,4 +139,8 @@ def mouth_motion(
             return None
         cur = grey[vs[ok][inside], us[ok][inside]]
         residual[name] = float(np.mean(np.abs(cur - prev_grey[pv[inside], pu[inside]])))
+    # Warping a moving camera's frame leaves resampling and occlusion residue everywhere; where
+    # the still brow shows it, the mouth band cannot be read (None), rather than read as speech.
+    if residual["brow"] > BROW_MAX:
+        return None
     return residual["mouth"] - residual["brow"]

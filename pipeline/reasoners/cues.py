@@ -32,7 +32,7 @@ from pipeline.reasoners.schemas import (
 
 STANDING_HEAD_M = 1.35  # a head this high above the floor is standing
 LYING_RATIO = 1.4  # horizontal extent over vertical extent beyond which a low body lies
-SPEAKING_MOTION = 2.0  # grey levels of mouth-band motion beyond the brow band's: speaking
+SPEAKING_MOTION = 0.5  # grey levels of mouth-band motion beyond the brow band's: speaking
 GAZE_CONE_DEG = 15.0  # an entity this close to the gaze ray is what the person looks at
 SOLVE_CONE_DEG = 20.0
 GAZE_RANGE_M = 6.0
@@ -84,7 +84,10 @@ def posture(person: PersonCue) -> str:
 
 
 def speaking(person: PersonCue, use_face: bool = True) -> bool:
-    return use_face and person.mouth_motion is not None and person.mouth_motion > SPEAKING_MOTION
+    """The face moves: judged over the whole sequence where it was read often enough (a still
+    face reads about 0 whenever the camera holds still), else from this frame alone."""
+    motion = person.geometry.mouth_motion if person.geometry.mouth_motion is not None else person.mouth_motion
+    return use_face and motion is not None and motion > SPEAKING_MOTION
 
 
 def support_of(person: PersonCue) -> tuple[str, str] | None:
@@ -94,7 +97,8 @@ def support_of(person: PersonCue) -> tuple[str, str] | None:
     if kind == "standing":
         floor = next((c for c in contacts if _has(c.class_name, ("floor",))), None)
         return (floor.node, "standing on") if floor else None
-    seat = next((c for c in contacts if _has(c.class_name, SUPPORTS)), None)
+    under = sorted(person.geometry.beneath, key=lambda c: (-c.points, c.node))
+    seat = next((c for c in (*contacts, *under) if _has(c.class_name, SUPPORTS)), None)
     if seat is None:
         return None
     return seat.node, ("lying on" if kind == "lying" else "sitting on")
