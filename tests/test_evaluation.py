@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -276,3 +277,63 @@ def test_cli_exit_2_on_bad_input(tmp_path: Path, capsys) -> None:
     (gt / "pointclouds" / "instances" / "chair_0.ply").write_bytes(b"ply\nformat ascii 1.0\nend_header\n")
     assert cli(["pipeline", "evaluate", str(run), "--gt", str(gt)]) == 2
     assert "chair_0.ply" in capsys.readouterr().err
+
+
+def test_benchmark_two_scenes_tables_and_resume(tmp_path: Path, capsys) -> None:
+    from dataset_fixture import make_dataset
+
+    data = [make_dataset(tmp_path / "room_a"), make_dataset(tmp_path / "room_b", frames=3)]
+    out = tmp_path / "bench"
+    args = ["pipeline", "benchmark", *map(str, data), "--methods", "reason,cgh", "--reasoner", "cues",
+            "--out", str(out), "--workers", "2"]  # fmt: skip
+    assert cli(args) == 0
+    text = capsys.readouterr().out
+    assert "4 runs (4 run, 0 resumed)" in text
+    for name in ("table2.md", "table2.csv", "table3.md", "table3.csv", "table4.md", "table4.csv", "f1.png"):
+        assert (out / name).is_file(), name
+    assert (out / "f1.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    t2 = (out / "table2.md").read_text()
+    assert re.search(r"Source: reasoner `cues`, model `[^`]+`, detections `oracle`, heads `oracle`\.", t2)
+    assert "| room_a |" in t2 and "| room_b |" in t2 and "| **Total** (mean of maps) |" in t2
+    rows = list(csv.DictReader((out / "table2.csv").open()))
+    assert {(r["map"], r["method"]) for r in rows} >= {
+        ("room_a", "reason"),
+        ("room_b", "cgh"),
+        ("Total", "cgh"),
+    }
+    assert all(r["reasoner"] == "cues" and r["heads"] == "oracle" for r in rows)
+    total = next(r for r in rows if r["map"] == "Total" and r["method"] == "reason")
+    per_map = [float(r["f1"]) for r in rows if r["method"] == "reason" and r["map"].startswith("room")]
+    assert float(total["f1"]) == pytest.approx(sum(per_map) / 2, abs=0.01)
+    t3 = list(csv.DictReader((out / "table3.csv").open()))
+    assert [r["method"] for r in t3] == ["reason", "cgh"] and all(int(r["frames"]) > 0 for r in t3)
+    assert "±" in (out / "table3.md").read_text()
+    assert (out / "reports" / "room_a" / "cgh" / "report.json").is_file()
+    assert (out / "reports" / "room_b" / "reason" / "queries-fav" / "queries_report.json").is_file()
+    summary = json.loads((out / "benchmark.json").read_text())
+    assert [(j["scene"], j["method"], j["skipped"]) for j in summary["jobs"]] == [
+        ("room_a", "reason", False), ("room_a", "cgh", False),
+        ("room_b", "reason", False), ("room_b", "cgh", False),
+    ]  # fmt: skip
+    # resume: finished runs are not run again, and the tables come out the same
+    before = {p.name: p.read_bytes() for p in out.glob("table*")}
+    stamp = (out / "runs" / "room_a" / "reason" / "run.json").stat().st_mtime_ns
+    assert cli([*args[:-2], "--workers", "1"]) == 0
+    assert "4 runs (0 run, 4 resumed)" in capsys.readouterr().out
+    assert (out / "runs" / "room_a" / "reason" / "run.json").stat().st_mtime_ns == stamp
+    assert {p.name: p.read_bytes() for p in out.glob("table*")} == before
+    # a different config over the same folder is refused, not silently mixed
+    assert cli([*args[:-2], "--frame-stride", "2"]) == 2
+    assert "holds a run of another config" in capsys.readouterr().err
+
+
+def test_benchmark_bad_input(tmp_path: Path, capsys) -> None:
+    run, gt = _scene(tmp_path, 81)
+    base = ["pipeline", "benchmark", str(gt), "--out", str(tmp_path / "b")]
+    assert cli([*base, "--methods", "reason,magic"]) == 2
+    assert "unknown method(s) magic" in capsys.readouterr().err
+    assert cli([*base, "--reasoner", "oracle9"]) == 2
+    assert "unknown reasoner 'oracle9'" in capsys.readouterr().err
+    assert cli(["pipeline", "benchmark", str(run), "--out", str(tmp_path / "b")]) == 2
+    assert "not a dataset with ground truth (no camera/trajectory.json)" in capsys.readouterr().err
+    assert cli([*base, "--methods", "cgh,cgh"]) == 2

@@ -211,3 +211,105 @@ def query(
     if failed:
         click.echo(f"{failed} of {len(scored)} queries failed (see {written[1]})")
     click.echo("wrote " + ", ".join(str(p) for p in written))
+
+
+@click.command("benchmark")
+@click.argument("datasets", nargs=-1, required=True, type=click.Path(path_type=Path, file_okay=False))
+@click.option(
+    "--methods", default="reason,reason-wobd,cgh", show_default=True, help="Comma-separated methods to run."
+)
+@click.option("--out", required=True, type=click.Path(path_type=Path, file_okay=False), help="Output folder.")
+@click.option("--config", "config_path", type=click.Path(path_type=Path, dir_okay=False),
+              help="A RunConfig JSON as the base (flags below override it).")  # fmt: skip
+@click.option("--reasoner", help="Reasoner back end (cues, openai) [default: cues].")
+@click.option("--model", help="Model name (openai back end).")
+@click.option("--base-url", help="OpenAI-compatible server.")
+@click.option("--api-key-env", help="Variable holding the key [default: OPENAI_API_KEY].")
+@click.option("--concurrency", type=click.IntRange(1, 256), help="Calls in flight per run [default: 4].")
+@click.option("--detections", help="Detector [default: oracle].")
+@click.option("--heads", help="Head source [default: oracle].")
+@click.option("--head-noise-deg", type=click.FloatRange(0, 180), help="Noise on oracle heads (deg).")
+@click.option("--seed", type=click.IntRange(0), help="Seeds head noise.")
+@click.option("--frame-stride", type=click.IntRange(1), help="Process every k-th frame.")
+@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
+              help="(scene, method) runs in parallel processes.")  # fmt: skip
+@click.option("--queries/--no-queries", default=True, show_default=True,
+              help="Also score the ALL/FAV TF-IDF query baselines on each graph (table IV).")  # fmt: skip
+@VOXEL
+@IOU
+def benchmark(
+    datasets: tuple[Path, ...],
+    methods: str,
+    out: Path,
+    config_path: Path | None,
+    reasoner: str | None,
+    model: str | None,
+    base_url: str | None,
+    api_key_env: str | None,
+    concurrency: int | None,
+    detections: str | None,
+    heads: str | None,
+    head_noise_deg: float | None,
+    seed: int | None,
+    frame_stride: int | None,
+    workers: int,
+    queries: bool,
+    voxel: float,
+    iou_threshold: float,
+) -> None:
+    """Run METHODS on every dataset (resuming finished runs), evaluate, write tables II-IV and f1.png."""
+    import time
+
+    from pipeline.config import RunConfig
+    from pipeline.evaluation.benchmark import benchmark as run_benchmark
+    from s3dsg.io import read_model
+
+    config = read_model(config_path, RunConfig) if config_path else RunConfig()
+    top = {"detections": detections, "heads": heads, "head_noise_deg": head_noise_deg, "seed": seed,
+           "frame_stride": frame_stride}  # fmt: skip
+    sub = {"name": reasoner, "model": model, "base_url": base_url, "api_key_env": api_key_env,
+           "concurrency": concurrency}  # fmt: skip
+    data = config.model_dump()
+    data.update({k: v for k, v in top.items() if v is not None})
+    data["reasoner"].update({k: v for k, v in sub.items() if v is not None})
+    config = _validated(RunConfig, data)
+    _check_backends(config)
+    names = [m.strip() for m in methods.split(",") if m.strip()]
+    t0 = time.perf_counter()
+    summary, written = run_benchmark(
+        list(datasets), names, config, out, workers, voxel, iou_threshold, queries, progress=click.echo
+    )
+    ran = sum(not j.skipped for j in summary.jobs)
+    click.echo(
+        f"{len(summary.jobs)} runs ({ran} run, {len(summary.jobs) - ran} resumed) in "
+        f"{time.perf_counter() - t0:.1f} s"
+    )
+    click.echo("wrote " + ", ".join(str(p) for p in written))
+
+
+def _check_backends(config) -> None:
+    """Unknown back-end names fail before any run starts, naming the known ones."""
+    from pipeline.detections import DETECTORS
+    from pipeline.heads import HEAD_SOURCES
+    from pipeline.reasoners import REASONERS
+    from s3dsg.errors import InputError
+
+    for what, name, table in (
+        ("reasoner", config.reasoner.name, REASONERS),
+        ("detections", config.detections, DETECTORS),
+        ("heads", config.heads, HEAD_SOURCES),
+    ):
+        if name not in table:
+            raise InputError(f"unknown {what} {name!r}; known: {', '.join(sorted(table))}")
+
+
+def _validated(cls, data: dict):
+    from pydantic import ValidationError
+
+    from s3dsg.errors import InputError
+    from s3dsg.io import describe_validation_error
+
+    try:
+        return cls.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(f"invalid run config: {describe_validation_error(exc)}") from None

@@ -53,13 +53,15 @@ class Run:
         """Method, reasoner, model, detections and head source, as run.json states them."""
         cfg = self.config
         reasoner = cfg.get("reasoner", {}) if isinstance(cfg.get("reasoner"), dict) else {}
-        return {
-            "method": str(cfg.get("method", "unknown")),
-            "reasoner": str(reasoner.get("name", "unknown")),
-            "model": str(reasoner.get("model", "") or "-"),
-            "detections": str(cfg.get("detections", "unknown")),
-            "heads": str(cfg.get("heads", "unknown")),
-        }
+        fallback = {
+            "method": cfg.get("method"), "reasoner": reasoner.get("name"), "model": reasoner.get("model"),
+            "detections": cfg.get("detections"), "heads": cfg.get("heads"),
+        }  # fmt: skip
+        out = {}
+        for key, value in fallback.items():
+            value = self.info.get(key, value)  # run.json's own field (e.g. heads with their noise) first
+            out[key] = str(value) if value not in (None, "") else ("-" if key == "model" else "unknown")
+        return out
 
     def node_keys(self, voxel: float = DEFAULT_VOXEL) -> dict[str, np.ndarray]:
         """Voxel sets of every node with a cloud (a node without one matches nothing)."""

@@ -1,0 +1,232 @@
+"""`s3dsg pipeline benchmark`: every method on every scene, evaluated, as the paper's tables.
+
+Layout under OUT: `runs/<scene>/<method>/` (run folders), `reports/<scene>/<method>/`
+(report.json, report.md, misses.csv, and `queries-all/`, `queries-fav/` where the dataset has
+queries), `table2.md|csv`, `table3.md|csv`, `table4.md|csv` (queries), `f1.png` and
+`benchmark.json`. A run whose run.json is complete (and states the same config) is not run
+again; evaluation, cheap, is redone every time. (scene, method) jobs are independent: with
+`workers > 1` they run in that many processes (spawned, so no thread state is forked).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, get_args
+
+from pydantic import Field
+
+from pipeline.config import Method, RunConfig
+from pipeline.evaluation.matching import DEFAULT_VOXEL, IOU_THRESHOLD
+from pipeline.evaluation.tables import Cell, write_tables
+from s3dsg.dataset import INSTANCE_CLOUD, QUERIES, TRAJECTORY
+from s3dsg.errors import InputError
+from s3dsg.io import write_model
+from s3dsg.schema import Versioned
+
+METHODS: tuple[str, ...] = get_args(Method)
+
+
+class JobRecord(Versioned):
+    scene: str
+    method: str
+    dataset: str
+    run: str
+    skipped: bool = Field(description="the run was complete already (resumed)")
+    run_s: float
+    evaluate_s: float
+
+
+class BenchmarkSummary(Versioned):
+    config: dict[str, Any] = Field(description="the RunConfig given, before each method's own")
+    methods: list[str]
+    scenes: list[str]
+    voxel: float
+    iou_threshold: float
+    jobs: list[JobRecord]
+    cells: list[Cell]
+    wall_s: float
+
+
+@dataclass(frozen=True)
+class Job:
+    scene: str
+    dataset: Path
+    method: str
+    config: RunConfig
+    run_dir: Path
+    report_dir: Path
+    voxel: float
+    threshold: float
+    queries: bool
+
+
+def scene_name(dataset: Path) -> str:
+    """A scene's name in the tables: its folder's name (unique across one benchmark)."""
+    return Path(dataset).resolve().name
+
+
+def is_complete(run_dir: Path, config: RunConfig) -> bool:
+    """A finished run of the same config: run.json (written last) valid and complete.
+
+    A run.json of another config is an error, not something to overwrite silently.
+    """
+    from pipeline.run_info import RunInfo
+    from s3dsg.io import read_model
+
+    info_path = run_dir / "run.json"
+    if not info_path.is_file():
+        return False
+    info = read_model(info_path, RunInfo)
+    if info.config != config.model_dump(mode="json"):
+        raise InputError(f"{run_dir}: holds a run of another config; use another --out or remove that folder")
+    return info.complete and (run_dir / "graph.json").is_file() and (run_dir / "relationships.json").is_file()
+
+
+def run_job(job: Job) -> tuple[JobRecord, Cell]:
+    """Run (unless complete), evaluate, and score the feature baselines on one (scene, method)."""
+    from pipeline.evaluation.relations import evaluate_scene
+    from pipeline.evaluation.report import make_report, write_report
+    from pipeline.evaluation.runfolder import load_gt, load_run
+
+    start = time.perf_counter()
+    skipped = is_complete(job.run_dir, job.config)
+    if not skipped:
+        from pipeline.run import run_pipeline
+
+        run_pipeline(job.dataset, job.run_dir, job.config, progress=False)
+    run_s = time.perf_counter() - start
+    t = time.perf_counter()
+    run = load_run(job.run_dir)
+    scene = evaluate_scene(run, load_gt(job.dataset), job.voxel, job.threshold)
+    scene = scene.model_copy(update={"scene_id": job.scene})
+    write_report(make_report([scene]), job.report_dir)
+    queries = _baselines(job, run) if job.queries and (job.dataset / QUERIES).is_file() else {}
+    info = run.info
+    cell = Cell(
+        scene=job.scene, method=job.method, source=run.source(), metrics=scene.overall,
+        seconds_per_frame=list(info.get("seconds_per_frame", [])),
+        reasoner_seconds_per_frame=list(info.get("reasoner_seconds_per_frame", [])), queries=queries,
+    )  # fmt: skip
+    record = JobRecord(
+        scene=job.scene, method=job.method, dataset=str(job.dataset), run=str(job.run_dir), skipped=skipped,
+        run_s=round(run_s, 3), evaluate_s=round(time.perf_counter() - t, 3),
+    )  # fmt: skip
+    return record, cell
+
+
+def _baselines(job: Job, run) -> dict[str, list]:
+    """ALL and FAV with TF-IDF on this run's graph, scored against the dataset's queries."""
+    from pipeline.evaluation import queries as q
+    from pipeline.evaluation.baselines import make_encoder
+
+    qfile = q.load_queries(job.dataset / QUERIES)
+    out = {}
+    for scope in ("all", "fav"):
+        results = q.answer_baseline(run.graph, qfile.queries, scope, make_encoder("tfidf"))
+        scored = q.score_results(results, run, job.dataset, job.voxel, job.threshold)
+        report = q.make_query_report(
+            scored, run, job.dataset, job.scene, scope, {"encoder": "tfidf", "scope": scope.upper()},
+            job.voxel, job.threshold,
+        )  # fmt: skip
+        q.write_query_report(report, job.report_dir / f"queries-{scope}")
+        out[f"{scope.upper()} (tfidf)"] = scored
+    return out
+
+
+def plan(
+    datasets: Sequence[Path], methods: Sequence[str], config: RunConfig, out: Path,
+    voxel: float = DEFAULT_VOXEL, threshold: float = IOU_THRESHOLD, queries: bool = True,
+) -> list[Job]:  # fmt: skip
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        raise InputError(
+            f"unknown method(s) {', '.join(unknown) or '(none given)'}; known: {', '.join(METHODS)}"
+        )
+    if len(set(methods)) != len(methods):
+        raise InputError("a method is named twice in --methods")
+    names: dict[str, Path] = {}
+    for d in datasets:
+        for need in ("relationships.json", TRAJECTORY, Path(INSTANCE_CLOUD).parent):
+            if not (Path(d) / need).exists():
+                raise InputError(f"{d}: not a dataset with ground truth (no {need})")
+        name = scene_name(Path(d))
+        if name in names:
+            raise InputError(
+                f"two datasets are named {name} ({names[name]} and {d}): scenes go by folder name"
+            )
+        names[name] = Path(d)
+    return [
+        Job(
+            scene=name,
+            dataset=d,
+            method=m,
+            config=config.model_copy(update={"method": m}),
+            run_dir=out / "runs" / name / m,
+            report_dir=out / "reports" / name / m,
+            voxel=voxel,
+            threshold=threshold,
+            queries=queries,
+        )
+        for name, d in names.items()
+        for m in methods
+    ]
+
+
+def benchmark(
+    datasets: Sequence[Path], methods: Sequence[str], config: RunConfig, out: str | Path, workers: int = 1,
+    voxel: float = DEFAULT_VOXEL, threshold: float = IOU_THRESHOLD, queries: bool = True,
+    progress=None,
+) -> tuple[BenchmarkSummary, list[Path]]:  # fmt: skip
+    """Run, evaluate and tabulate; returns the summary and the files written."""
+    start = time.perf_counter()
+    out = Path(out)
+    jobs = plan(datasets, methods, config, out, voxel, threshold, queries)
+    done: list[tuple[JobRecord, Cell]] = []
+    failures: list[str] = []
+    report = progress or (lambda _msg: None)
+    if workers <= 1:
+        for job in jobs:
+            try:
+                done.append(run_job(job))
+                report(_line(*done[-1]))
+            except InputError as exc:
+                failures.append(f"{job.scene}/{job.method}: {exc}")
+    else:
+        import multiprocessing
+
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(run_job, job): job for job in jobs}
+            for future in as_completed(futures):
+                job = futures[future]
+                try:
+                    done.append(future.result())
+                    report(_line(*done[-1]))
+                except InputError as exc:
+                    failures.append(f"{job.scene}/{job.method}: {exc}")
+    order = {(j.scene, j.method): k for k, j in enumerate(jobs)}
+    done.sort(key=lambda rc: order[(rc[0].scene, rc[0].method)])
+    scenes = list(dict.fromkeys(j.scene for j in jobs))
+    cells = [c for _, c in done]
+    written = write_tables(cells, scenes, list(methods), out) if cells else []
+    summary = BenchmarkSummary(
+        config=config.model_dump(mode="json"), methods=list(methods), scenes=scenes, voxel=voxel,
+        iou_threshold=threshold, jobs=[r for r, _ in done], cells=cells,
+        wall_s=round(time.perf_counter() - start, 3),
+    )  # fmt: skip
+    written.append(write_model(out / "benchmark.json", summary))
+    if failures:
+        raise InputError(f"{len(failures)} of {len(jobs)} runs failed: " + "; ".join(failures))
+    return summary, written
+
+
+def _line(record: JobRecord, cell: Cell) -> str:
+    m = cell.metrics
+    how = "resumed" if record.skipped else f"ran in {record.run_s:.1f} s"
+    return (
+        f"{record.scene} {record.method}: P {100 * m.precision:.1f} R {100 * m.recall:.1f} "
+        f"F1 {100 * m.f1:.1f} ({how}; evaluated in {record.evaluate_s:.2f} s)"
+    )
