@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from pipeline.evaluation.cli import evaluate, query
+from pipeline.evaluation.cli import benchmark, evaluate, query
 from pipeline.mapping.cli import map_command
 from pipeline.navigation.cli import navigate
 from pipeline.run_cli import run
@@ -19,6 +19,7 @@ def app() -> None:
 
 app.add_command(evaluate)
 app.add_command(query)
+app.add_command(benchmark)
 app.add_command(map_command)
 app.add_command(navigate)
 app.add_command(run)
