@@ -337,3 +337,30 @@ def test_benchmark_bad_input(tmp_path: Path, capsys) -> None:
     assert cli(["pipeline", "benchmark", str(run), "--out", str(tmp_path / "b")]) == 2
     assert "not a dataset with ground truth (no camera/trajectory.json)" in capsys.readouterr().err
     assert cli([*base, "--methods", "cgh,cgh"]) == 2
+
+
+def test_annotated_ground_truth_from_annotate_aggregate(tmp_path: Path, capsys) -> None:
+    from annotate.aggregate import aggregate
+    from annotate.labels import RawLabel
+    from annotate.scene import SceneEntities, SceneEntity
+    from s3dsg.geometry import Box3D
+    from s3dsg.io import write_model
+
+    run, gt = _scene(tmp_path, 81)
+    box = Box3D.from_bounds((0.0, 0.0, 0.0), (1.0, 0.5, 0.5))
+    table = SceneEntities(
+        scene_id="gt",
+        entities=[
+            SceneEntity(id="person_0", class_name="person", human=True, box=box, point=(0.5, 0.3, 1.6)),
+            SceneEntity(id="chair_0", class_name="chair", human=False, box=box, point=(0.5, 0.0, 0.4)),
+        ],
+    )
+    sit = dict(scene="gt", subject="person_0", object="chair_0", phrase="sitting on")
+    labels = [RawLabel(annotator=f"a{i}", **sit) for i in range(5)]
+    annotated = tmp_path / "annotated.json"
+    write_model(annotated, aggregate(labels, {"gt": table}).files["gt"])
+    args = ["pipeline", "evaluate", str(run), "--gt", str(gt), "--relationships", str(annotated)]
+    assert cli([*args, "--out", str(tmp_path / "rep")]) == 0
+    assert "P 100.0 R 100.0" in capsys.readouterr().out
+    report = json.loads((tmp_path / "rep" / "report.json").read_text())
+    assert report["scenes"][0]["gt_relationships"] == str(annotated)
