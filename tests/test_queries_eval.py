@@ -131,7 +131,10 @@ def test_llm_path_against_the_chat_server(scene) -> None:
     report = json.loads((run_dir / "queries-llm" / "queries_report.json").read_text())
     res = {r["id"]: r for r in report["results"]}
     assert res["q1"]["prompt_tokens"] == 321 and res["q1"]["completion_tokens"] == 9
-    assert res["q1"]["prompt_chars"] > len(compact)
+    assert res["q1"]["prompt_chars"] > len(compact) and res["q1"]["prompt"].endswith(
+        "Who is sitting on the sofa?"
+    )
+    assert compact in res["q1"]["prompt"]
     assert res["q2"]["retrieved"] == ["person_b"] and res["q2"]["unknown"] == ["ghost_9"]
     assert [res[k]["points"] for k in ("q1", "q2", "q3", "q4")] == [1, 1, 2, 0]
     assert report["points"] == 4 and report["answerer"]["graph"] == "compact"

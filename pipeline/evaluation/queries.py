@@ -49,6 +49,7 @@ class QueryResult(_Model):
     matches: list[tuple[str, str, float]] = Field(default_factory=list, description="(GT person, node, IoU)")
     reason: str | None = None
     error: str | None = None
+    prompt: str | None = Field(default=None, description="the rendered prompt (system, then user), LLM only")
     prompt_chars: int = 0
     prompt_tokens: int = 0
     completion_tokens: int = 0
@@ -150,13 +151,14 @@ def answer_llm(
         variables = {"graph": graph_text, "glossary": glossary, "query": q.text}
         outcome = reasoner.call(ReasonerCall(task="query", schema=QueryAnswer, variables=variables))
         answer = outcome.value
+        prompt = _prompt(reasoner, variables)
         named = list(dict.fromkeys(answer.answers))[:2] if answer is not None else []
         return QueryResult(
             id=q.id, type=q.type, text=q.text, answers=list(q.answers),
             retrieved=[a for a in named if a in known], unknown=[a for a in named if a not in known],
             possible=len(q.answers), error=outcome.error,
             reason=answer.reason if answer is not None else None,
-            prompt_chars=_prompt_chars(reasoner, variables), prompt_tokens=outcome.prompt_tokens,
+            prompt=prompt, prompt_chars=len(prompt), prompt_tokens=outcome.prompt_tokens,
             completion_tokens=outcome.completion_tokens, latency_s=round(outcome.latency_s, 4),
             cached=outcome.cached,
         )  # fmt: skip
@@ -165,13 +167,13 @@ def answer_llm(
         return list(pool.map(one, queries))
 
 
-def _prompt_chars(reasoner, variables: dict[str, str]) -> int:
-    """Characters of the rendered prompt (system + user) where the back end has templates."""
+def _prompt(reasoner, variables: dict[str, str]) -> str:
+    """The rendered prompt (system, blank line, user) where the back end has templates, else the variables."""
     prompts = getattr(reasoner, "prompts", None)
     if isinstance(prompts, dict) and "query" in prompts:
         system, user = prompts["query"].render(variables)
-        return len(system) + len(user)
-    return sum(len(v) for v in variables.values())
+        return f"{system}\n\n{user}"
+    return "\n\n".join(f"{k}: {v}" for k, v in variables.items())
 
 
 def answer_baseline(
