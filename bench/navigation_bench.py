@@ -1,7 +1,7 @@
 """Socially aware navigation in benchmark homes: planning time and what the social path costs.
 
 Run: .venv/bin/python bench/navigation_bench.py [--homes 3] [--pairs 20] [--across 5] [--seed 0]
-     [--json out.json]
+     [--batches N] [--json out.json]
 
 Composes benchmark homes (`synth.compose.compose(load_config('benchmark'), seed)` for seeds
 0, 1, 2, ..., no rendering) and keeps the first `--homes` with a conversation (a
@@ -160,12 +160,15 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=20, help="random pairs per home")
     parser.add_argument("--across", type=int, default=5, help="pairs across a conversation per home")
     parser.add_argument("--seed", type=int, default=0, help="seed of the pair sampling")
+    parser.add_argument("--batches", type=int, help="planner.max_batches (default: the config's)")
     parser.add_argument("--json", help="write every row here")
     args = parser.parse_args()
 
     from pipeline.navigation import NavigationConfig, SocialCostField, from_scene, plan_social_paths
 
     config = NavigationConfig()
+    if args.batches:
+        config.planner.max_batches = args.batches
     rows: list[dict] = []
     for home_seed, record in conversation_homes(args.homes):
         graph = record.to_graph()

@@ -14,9 +14,9 @@ Reproducibility: `ompl.util.RNG.setSeed(seed)` runs before each search creates i
 and samplers. OMPL logs an error when the seed is set a second time in one process, yet
 re-seeds its seed generator all the same (ompl/util/src/RandomNumbers.cpp), and every
 generator a search uses is made after the call, so the same seed gives the same path (a
-test checks it); the message is silenced. The search stops after `max_batches` BIT* batches,
-a count, not a clock; `time_limit` only caps a slow machine, and a search it stops reports
-`stopped_by: "time"` (then the path may differ between runs).
+test checks it); the message is silenced. The search stops after `max_batches` BIT* batches
+once it has a path (a count, not a clock); `time_limit` only caps a slow machine, and a search
+it stops reports `stopped_by: "time"` (then the path may differ between runs).
 """
 
 from __future__ import annotations
@@ -45,7 +45,9 @@ class PlannerConfig(BaseModel):
     planner: Literal["bitstar"] = "bitstar"
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="OMPL's seed (0 becomes 1, as OMPL does)")
     time_limit: float = Field(default=1.0, gt=0, le=600, description="cap on each search (s)")
-    max_batches: int = Field(default=6, ge=1, le=10_000, description="BIT* batches per search")
+    max_batches: int = Field(
+        default=6, ge=1, le=10_000, description="BIT* batches per search, once a path is found"
+    )
     samples_per_batch: int = Field(default=150, ge=10, le=100_000)
     social_weight: float = Field(
         default=4.0, ge=0, description="weight of the social cost integral against path length (m per m)"
@@ -281,7 +283,8 @@ def plan_path(
             if now > config.time_limit:
                 timed_out[0] = True
                 return True
-            return planner.numBatches() >= config.max_batches
+            # Batches count only once a path exists: a narrow door may need a few more samples.
+            return bool(improvements) and planner.numBatches() >= config.max_batches
 
         planner.solve(ob.PlannerTerminationCondition(stop))
         planning = time.perf_counter() - t0
