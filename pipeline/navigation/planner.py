@@ -34,14 +34,14 @@ from pipeline.navigation.occupancy import OccupancyGrid
 from pipeline.navigation.social_cost import SocialCostField
 from s3dsg.errors import InputError
 
-PLANNERS = ("bitstar",)  # BIT* (Gammell et al., 2015): converged near the optimum with Python costs
-
 
 class PlannerConfig(BaseModel):
     """OMPL settings shared by both searches."""
 
     model_config = ConfigDict(extra="forbid")
 
+    # BIT* (Gammell et al., 2015) only: the bindings' one batch planner (the stopping rule counts
+    # batches), and with Python costs it converged near the optimum where RRT* did not.
     planner: Literal["bitstar"] = "bitstar"
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="OMPL's seed (0 becomes 1, as OMPL does)")
     time_limit: float = Field(default=1.0, gt=0, le=600, description="cap on each search (s)")

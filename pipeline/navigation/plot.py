@@ -101,7 +101,8 @@ def render_png(
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_title(f"{result.scene_id}: socially aware navigation (top view, world x-y)", fontsize=9)
-        ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
+        # Below the map, so it never hides a path or a person.
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, fontsize=8, frameon=False)
         buffer = io.BytesIO()
         fig.savefig(buffer, format="png", bbox_inches="tight", metadata={"Software": None})
         return buffer.getvalue()
