@@ -24,7 +24,7 @@ import synth.assets.procedural
 import synth.people_stage
 import synth.render
 import synth.trajectory  # noqa: F401
-from synth.camera_stats import FrameFigures, combine, frame_figures, lookups, summarize
+from synth.camera_stats import FrameFigures, combine, frame_figures, lookups, remote_pairs, summarize
 from synth.compose import compose
 from synth.config import load_config
 from synth.generate import plan_camera
@@ -93,13 +93,15 @@ def main(preset, seeds, frames, width, height, every, json_out) -> None:
         trajectory = plan_camera(scene.record, config, seed)
         planned = time.perf_counter()
         figures = seg_figures(scene, trajectory, every)
-        stats = summarize(figures)
+        ids = {e.id: e.instance_id for e in (*scene.record.objects, *scene.record.humans)}
+        stats = summarize(figures, remote_pairs(scene.record.relationships, ids))
         per_seed.append(stats)
         near = [f.frame for f in figures if f.near]
         click.echo(
             f"seed {seed}: {len(scene.record.humans)} people; person {stats.person_frames}/{stats.frames}"
             f" ({100 * stats.person_share:.0f}%), bare {stats.bare_frames} ({100 * stats.bare_share:.0f}%),"
             f" near {stats.near_frames} {near[:12]}, worst near {100 * stats.max_near_fraction:.0f}%;"
+            f" remote apart {stats.remote_apart}/{stats.remote_relations};"
             f" compose {composed - start:.1f} s, plan {planned - composed:.2f} s,"
             f" render {time.perf_counter() - planned:.1f} s"
         )
@@ -112,6 +114,7 @@ def main(preset, seeds, frames, width, height, every, json_out) -> None:
         f"all: person {total.person_frames}/{total.frames} ({100 * total.person_share:.1f}%),"
         f" bare {total.bare_frames} ({100 * total.bare_share:.1f}%), near {total.near_frames},"
         f" worst near {100 * total.max_near_fraction:.0f}%;"
+        f" remote targets shown without their subject {total.remote_apart}/{total.remote_relations};"
         f" per-seed person share min {100 * min(s.person_share for s in per_seed):.0f}%;"
         f" targets {'met' if total.meets_targets() else 'NOT met'}"
     )

@@ -172,6 +172,10 @@ def validate_dataset_command(dataset: Path) -> None:
             click.echo(f"problem: {problem}", err=True)
         raise click.exceptions.Exit(1)
     click.echo(f"{dataset}: valid")
+    from synth.validate import figure_lines
+
+    for line in figure_lines(dataset):
+        click.echo(f"  {line}")
 
 
 @app.command("view")

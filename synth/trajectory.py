@@ -30,7 +30,7 @@ from scipy import ndimage
 
 from s3dsg.camera import CameraIntrinsics, CameraPose, Trajectory
 from s3dsg.scene import SceneRecord
-from synth.assets.procedural.structure import open_leaf_outline
+from synth.assets.procedural.structure import open_leaf_outlines
 from synth.layout import InvalidDraw
 
 CELL = 0.05
@@ -45,7 +45,7 @@ STRUCTURE = {"door", "window", "floor", "ceiling", "wall"}
 
 # Gaze planning.
 YAW_BIN = math.radians(2.5)
-NEAR_M = 0.45  # a column whose surface is nearer counts as near (the limit checked is 0.4 m)
+NEAR_M = 0.5  # a column whose surface is nearer counts as near (the limit checked is 0.4 m)
 NEAR_CAST_M = 0.8  # how far the near rays are cast
 NEAR_COLUMNS = 32  # columns sampled across the image for the near estimate
 NEAR_LIMIT = 0.3  # share of near columns above which a view is refused (unless all are worse)
@@ -67,9 +67,13 @@ def plan_trajectory(record: SceneRecord, config, rng: np.random.Generator) -> Tr
     intrinsics = CameraIntrinsics.from_fov(cam.width, cam.height, cam.hfov_deg)
     grid = Grid.of(record)
     view = ViewModel(record, grid, intrinsics, cam.robot_height_m)
-    best = None
+    best, failure = None, InvalidDraw("no route")
     for _ in range(20):
-        route = _route(record, grid, view, rng)
+        try:
+            route = _route(record, grid, view, rng)
+        except InvalidDraw as exc:
+            failure = exc
+            continue
         times, positions, phases = _timeline(route, cam.frames)
         yaws = _gaze(view, positions, phases, times)
         poses = [
@@ -81,6 +85,8 @@ def plan_trajectory(record: SceneRecord, config, rng: np.random.Generator) -> Tr
             best = (seen, times, poses)
         if seen >= frames_needed(cam.frames, len(record.humans)):
             break
+    if best is None:
+        raise failure
     seen, times, poses = best
     # A short sequence may not fit every stop: keep the best draw as long as everyone shows.
     if seen < 1:
@@ -137,7 +143,8 @@ class Grid:
                 )
                 walls[g.box_cells(*box)] = False
         for door in (o for o in record.objects if o.semantic_class == "door"):
-            walls[g.box_cells(*door_leaf_footprint(door))] = True  # the leaf stands open beside it
+            for fp in door_leaf_footprints(door):  # the leaf stands open beside the doorway
+                walls[g.box_cells(*fp)] = True
         for person in record.humans:
             blocked[g.box_cells(*_footprint(person))] = True
             solid[g.box_cells(*_footprint(person))] = True
@@ -160,12 +167,12 @@ class Grid:
     def point(self, c: tuple[int, int]) -> np.ndarray:
         return self.lo + (np.asarray(c, float) + 0.5) * CELL
 
-    def lookup(self, grid: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """`grid` at (..., 2) points; True (solid) beyond the grid."""
+    def lookup(self, grid: np.ndarray, points: np.ndarray, beyond=True) -> np.ndarray:
+        """`grid` at (..., 2) points; `beyond` (solid, for a boolean grid) outside it."""
         ij = np.floor((points - self.lo) / CELL).astype(int)
         i, j = ij[..., 0], ij[..., 1]
         inside = (i >= 0) & (i < grid.shape[0]) & (j >= 0) & (j < grid.shape[1])
-        out = np.ones(i.shape, bool)
+        out = np.full(i.shape, beyond, dtype=grid.dtype)
         out[inside] = grid[i[inside], j[inside]]
         return out
 
@@ -248,11 +255,14 @@ class Grid:
         return [self.point(c) for c in reversed(cells)]
 
 
-def door_leaf_footprint(door) -> tuple[float, float, float, float]:
-    """World (x0, y0, x1, y1) bounds of a door's open leaf (`open_leaf_outline` in its pose)."""
+def door_leaf_footprints(door) -> list[tuple[float, float, float, float]]:
+    """World (x0, y0, x1, y1) bounds of a door's open leaf (`open_leaf_outlines` in its pose)."""
     pose = np.asarray(door.pose, float)
-    outline = open_leaf_outline(float(door.size[0])) @ pose[:2, :2].T + pose[:2, 3]
-    return (*outline.min(0), *outline.max(0))
+    out = []
+    for outline in open_leaf_outlines(float(door.size[0])):
+        world = outline @ pose[:2, :2].T + pose[:2, 3]
+        out.append((*world.min(0), *world.max(0)))
+    return out
 
 
 def _disk(radius_m: float) -> np.ndarray:
@@ -332,7 +342,10 @@ class ViewModel:
 
     def near_share(self, position: np.ndarray) -> np.ndarray:
         """(bins,) share of image columns meeting a solid footprint nearer than NEAR_M."""
-        if self.grid.lookup(self.grid.clearance, position[None])[0] >= NEAR_M / math.cos(self.half_h) + CELL:
+        if (
+            self.grid.lookup(self.grid.clearance, position[None], 0.0)[0]
+            >= NEAR_M / math.cos(self.half_h) + CELL
+        ):
             return np.zeros(len(self.bins))
         angles = np.radians(np.arange(360.0))
         steps = np.arange(CELL / 2, NEAR_CAST_M, CELL / 2)
@@ -393,7 +406,7 @@ def _viewpoint(record: SceneRecord, grid: Grid, view: ViewModel, room, rng) -> n
     best, score = None, -math.inf
     for c in picks:
         p = grid.point(tuple(c + offset))
-        room_clear = float(grid.lookup(grid.clearance, p[None])[0])
+        room_clear = float(grid.lookup(grid.clearance, p[None], 0.0)[0])
         if len(heads) == 0:
             s = -float(np.linalg.norm(p - (np.asarray(room.lower) + np.asarray(room.upper)) / 2))
         else:
@@ -547,10 +560,12 @@ def _remote_score(view: ViewModel, pixels: np.ndarray, phase: Phase) -> np.ndarr
 def _frame_scores(view: ViewModel, position: np.ndarray, phase: Phase) -> np.ndarray:
     """(bins,) how good each yaw is for this frame."""
     px = view.pixels(position)
-    people = np.minimum(1.0, px[view.is_person] / PERSON_PX)
+    people = px[view.is_person]
+    shown = np.minimum(1.0, people / PERSON_PX)
+    whole = people / np.maximum(people.max(1, keepdims=True), 1.0)  # how much of each is in view
     k = view.intrinsics
     clutter = np.minimum(1.0, px.sum(0) / (CLUTTER_SHARE * k.width * k.height))
-    score = W_ANY_PERSON * people.max(0, initial=0.0) + W_PERSON * people.sum(0) + W_CLUTTER * clutter
+    score = W_ANY_PERSON * shown.max(0, initial=0.0) + W_PERSON * (shown * whole).sum(0) + W_CLUTTER * clutter
     activity = [view.index[r.object] for r in view.record.relationships if r.object in view.index]
     if activity:
         score += W_ACTIVITY * np.minimum(1.0, px[sorted(set(activity))] / PERSON_PX).max(0)

@@ -71,6 +71,14 @@ def validate_dataset(root: Path) -> list[str]:
     return _Validator(Path(root)).run()
 
 
+def figure_lines(root: Path) -> list[str]:
+    """What `s3dsg synth validate` reports of a valid dataset besides its validity: the camera
+    figures of `synth.camera_stats` (frames with a person, bare-structure and near frames)."""
+    from synth.camera_stats import camera_stats
+
+    return [f"camera: {line}" for line in camera_stats(root).lines()]
+
+
 # -- decoding any listed file ------------------------------------------------------------
 
 

@@ -47,7 +47,7 @@ def window(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeo
 @register("door", frame_width=(0.05, 0.08), leaf_thickness=(0.035, 0.045), panels=2.0)
 def door(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeometry:
     """An open door: jambs and head, and a leaf with raised panels and a lever handle on each side,
-    swung `DOOR_OPEN_DEG` on its hinge at the -X jamb into the +Y side (see `open_leaf_outline`)."""
+    swung `DOOR_OPEN_DEG` on its hinge at the -X jamb into the +Y side (see `open_leaf_outlines`)."""
     w, d, h = size
     pal = p.palette
     frame = plain("door_frame", pal.frame)
@@ -93,19 +93,27 @@ def door(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeome
     return parts.geometry(size, anchors)
 
 
-def open_leaf_outline(width: float) -> np.ndarray:
-    """(4, 2) corners, in the door's frame, of a rectangle holding its open leaf and handles.
+def open_leaf_outlines(width: float) -> list[np.ndarray]:
+    """(4, 2) corners, in the door's frame, of rectangles holding its open leaf: the leaf with
+    its panels, and the levers near its free end.
 
-    For a door `width` wide with middling frame and leaf (the jamb and leaf sizes vary by a
-    few centimetres, which a planner's clearance covers): the robot's planner blocks it, so
-    the walked path keeps clear of the leaf the renders and the USD stage show."""
-    fw, lt, half = 0.065, 0.04, 0.095  # half: the leaf's faces plus the levers beyond them
+    For a door `width` wide with middling frame and leaf (jamb and leaf sizes vary by a few
+    centimetres, which a planner's clearance covers): the robot's planner blocks them, so the
+    walked path keeps clear of the leaf the renders and the USD stage show."""
+    fw, lt = 0.065, 0.04
     lx0, lx1 = -width / 2 + fw + 0.003, width / 2 - fw - 0.003
+    hx = lx1 - 0.07
     a = np.radians(DOOR_OPEN_DEG)
     rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
     hinge = np.array([lx0, lt / 2])
-    shut = np.array([[lx0, -half], [lx1, -half], [lx1, half], [lx0, half]])
-    return (shut - hinge) @ rot.T + hinge
+    shut = [
+        (lx0, lx1, lt / 2 + 0.008),  # the leaf and its raised panels
+        (hx - 0.13, hx + 0.03, lt / 2 + 0.075),  # the levers: 6 cm out, 1 cm thick, with their roses
+    ]
+    return [
+        (np.array([[x0, -half], [x1, -half], [x1, half], [x0, half]]) - hinge) @ rot.T + hinge
+        for x0, x1, half in shut
+    ]
 
 
 def _face(sy: int, x: float, lt: float, z: float) -> np.ndarray:
