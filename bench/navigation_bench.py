@@ -1,14 +1,15 @@
 """Socially aware navigation in benchmark homes: planning time and what the social path costs.
 
 Run: .venv/bin/python bench/navigation_bench.py [--homes 3] [--pairs 20] [--across 5] [--seed 0]
-     [--batches N] [--json out.json]
+     [--batches N] [--scenes DIR] [--json out.json]
 
 Composes benchmark homes (`synth.compose.compose(load_config('benchmark'), seed)` for seeds
 0, 1, 2, ..., no rendering) and keeps the first `--homes` with a conversation (a
 person-to-person SPEAK, LISTEN or INTERACT edge). In each it plans both paths with the
 default NavigationConfig on the ground-truth graph and the scene's occupancy, for `--pairs`
 random start/goal pairs (free cells of the largest free region, at least 3 m apart) and
-`--across` pairs placed on opposite sides of a conversation (0.8 to 3 m from its midpoint).
+`--across` pairs placed on opposite sides of a conversation (0.8 to 3 m from its midpoint, the
+straight line between them free, so the shortest path cuts between the two people).
 Prints one row per pair and a summary: time to the first solution and to the reported one,
 and the social path's extra length against the social cost it avoids.
 """
@@ -19,14 +20,21 @@ import argparse
 import json
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 
 CONVERSATION = {"SPEAK", "LISTEN", "INTERACT"}
 
 
-def conversation_homes(count: int):
-    """(seed, record) of the first `count` benchmark homes with a person-to-person conversation."""
+def conversation_homes(count: int, cache: Path | None):
+    """(seed, record) of the first `count` benchmark homes with a person-to-person conversation.
+
+    With `cache`, each composed record is kept there as scene_<seed>.json and read back on
+    the next run, so runs with other settings plan in the very same homes.
+    """
+    from s3dsg.io import read_model, write_model
+    from s3dsg.scene import SceneRecord
     from synth.compose import compose
     from synth.config import load_config
 
@@ -34,11 +42,17 @@ def conversation_homes(count: int):
     seed = 0
     while count:
         t0 = time.perf_counter()
-        record = compose(config, seed).record
+        kept = cache / f"scene_{seed}.json" if cache else None
+        if kept and kept.is_file():
+            record, how = read_model(kept, SceneRecord), "read"
+        else:
+            record, how = compose(config, seed).record, "composed"
+            if kept:
+                write_model(kept, record)
         humans = {h.id for h in record.humans}
         talks = [r for r in record.relationships if r.frame in CONVERSATION and r.object in humans]
         print(
-            f"home seed {seed}: composed in {time.perf_counter() - t0:.1f} s, {len(record.humans)} people, "
+            f"home seed {seed}: {how} in {time.perf_counter() - t0:.1f} s, {len(record.humans)} people, "
             f"{len(talks)} conversation edges{'' if talks else ' (skipped)'}"
         )
         if talks:
@@ -68,7 +82,11 @@ def random_pairs(free: np.ndarray, count: int, rng: np.random.Generator) -> list
 
 
 def across_pairs(grid, segments, count: int, rng: np.random.Generator) -> list[tuple]:
-    """Start and goal on opposite sides of a person-to-person segment, near its midpoint."""
+    """Start and goal on opposite sides of a person-to-person segment, near its midpoint, with
+    the straight line between them free: the robot could cut between the two people."""
+    from pipeline.navigation.planner import MotionChecker
+
+    line_free = MotionChecker(grid, 0.25)
     talks = [s for s in segments if s.frame in CONVERSATION]
     pairs, tries = [], 0
     while talks and len(pairs) < count and tries < 5000:
@@ -80,7 +98,7 @@ def across_pairs(grid, segments, count: int, rng: np.random.Generator) -> list[t
         offset = rng.uniform(-0.4, 0.4) * np.hypot(*(b - a)) * along
         p = mid + offset + normal * rng.uniform(0.8, 3.0)
         q = mid - offset - normal * rng.uniform(0.8, 3.0)
-        if grid.free(np.stack([p, q])).all() and grid.connected(tuple(p), tuple(q)):
+        if grid.free(np.stack([p, q])).all() and line_free(p, q):
             pairs.append((tuple(np.round(p, 3)), tuple(np.round(q, 3)), "across"))
     return pairs
 
@@ -160,6 +178,7 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=20, help="random pairs per home")
     parser.add_argument("--across", type=int, default=5, help="pairs across a conversation per home")
     parser.add_argument("--seed", type=int, default=0, help="seed of the pair sampling")
+    parser.add_argument("--scenes", type=Path, help="keep composed homes here and reuse them")
     parser.add_argument("--batches", type=int, help="planner.max_batches (default: the config's)")
     parser.add_argument("--json", help="write every row here")
     args = parser.parse_args()
@@ -170,7 +189,7 @@ def main() -> None:
     if args.batches:
         config.planner.max_batches = args.batches
     rows: list[dict] = []
-    for home_seed, record in conversation_homes(args.homes):
+    for home_seed, record in conversation_homes(args.homes, args.scenes):
         graph = record.to_graph()
         t0 = time.perf_counter()
         grid = from_scene(record, config.occupancy)
