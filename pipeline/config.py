@@ -48,7 +48,8 @@ class ConsolidationConfig(_Section):
 class RunConfig(_Section):
     method: Method = "reason"
     detections: str = Field(default="oracle", description="a key of pipeline.detections.DETECTORS")
-    detections_dir: str | None = Field(default=None, description="gsa_detections_<variant> folder")
+    detections_dir: str | None = Field(default=None, description="folder holding gsa_detections_<variant>/")
+    detections_variant: str = Field(default="gt", description="ConceptGraphs' detection variant name")
     heads: str = Field(default="oracle", description="a key of pipeline.heads.HEAD_SOURCES")
     heads_dir: str | None = Field(default=None, description="folder of head files (source 'file')")
     head_noise_deg: float = Field(default=0.0, ge=0, le=180)

@@ -30,6 +30,9 @@ def _choices(table: str) -> list[str]:
     "--detections-dir", type=click.Path(path_type=Path), help="Folder holding gsa_detections_<variant>/."
 )
 @click.option(
+    "--variant", "detections_variant", default="gt", show_default=True, help="gsa_detections_<variant>."
+)
+@click.option(
     "--heads", type=click.Choice(_choices("pipeline.heads:HEAD_SOURCES")), default="oracle", show_default=True
 )
 @click.option(
@@ -79,6 +82,7 @@ def run(
     map_path,
     detections,
     detections_dir,
+    detections_variant,
     heads,
     heads_dir,
     head_noise_deg,
@@ -110,6 +114,7 @@ def run(
             "frame_stride": frame_stride,
             "markers": markers,
             "detections_dir": str(detections_dir) if detections_dir else None,
+            "detections_variant": detections_variant,
             "heads_dir": str(heads_dir) if heads_dir else None,
             "map_path": str(map_path) if map_path else None,
             "reasoner": {

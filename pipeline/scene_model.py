@@ -51,7 +51,11 @@ class SceneModel:
         from pipeline.people import PeopleTracker
         from s3dsg.errors import InputError
 
-        det_opts = {"detections_dir": config.detections_dir} if config.detections == "conceptgraphs" else {}
+        det_opts = (
+            {"detections_dir": config.detections_dir, "variant": config.detections_variant}
+            if config.detections == "conceptgraphs"
+            else {}
+        )
         detector = make_detector(config.detections, dataset, **det_opts)
         if config.heads == "file":
             if not config.heads_dir:

@@ -29,7 +29,7 @@ def dataset(tmp_path_factory) -> Path:
         update={"camera": cfg.camera.model_copy(update={"width": 320, "height": 240, "frames": FRAMES})}
     )
     out = tmp_path_factory.mktemp("tiny") / "scene"
-    assert generate(config, SEED, out, formats=[], progress=False).complete
+    assert generate(config, SEED, out, formats=["replica"], progress=False).complete
     return out
 
 
@@ -119,3 +119,17 @@ def test_bad_input_is_one_line_and_exit_2(dataset, reason_run, tmp_path, capsys)
         == 2
     )
     assert "another_scene" in capsys.readouterr().err
+
+
+def test_conceptgraphs_detections_and_an_imported_map_plug_in(dataset, reason_run, tmp_path, capsys):
+    # our Replica export's gsa_detections_gt, read as a ConceptGraphs user's detections would be
+    out = tmp_path / "cg"
+    config = RunConfig(detections="conceptgraphs", map_path=str(reason_run / "map" / "map.json"))
+    run_pipeline(dataset, out, config, progress=False)
+    graph = SocialSceneGraph.load(out / "graph.json")
+    assert graph.humans and graph.activity_edges
+    info = json.loads((out / "run.json").read_text())
+    assert info["detections"] == "conceptgraphs" and info["frames_with_people"] > 0
+    assert cli(["pipeline", "map", str(dataset), "--out", str(tmp_path / "m" / "map.json"),
+                "--detections", "conceptgraphs", "--no-progress"]) == 0  # fmt: skip
+    assert (tmp_path / "m" / "map.json").is_file()

@@ -27,6 +27,13 @@ import click
     type=click.Path(path_type=Path),
     help="The gsa_detections_<variant> folder (conceptgraphs; default: found in the dataset).",
 )
+@click.option("--variant", default="gt", show_default=True, help="gsa_detections_<variant> (conceptgraphs).")
+@click.option(
+    "--import-conceptgraphs",
+    "cg_map",
+    type=click.Path(path_type=Path, dir_okay=False),
+    help="Import this ConceptGraphs map (pcd_saves/full_pcd_*.pkl.gz) instead of fusing detections.",
+)
 @click.option(
     "--voxel",
     type=click.FloatRange(0.001, 1.0),
@@ -43,17 +50,28 @@ def map_command(
     out: Path,
     detections: str,
     detections_dir: Path | None,
+    variant: str,
+    cg_map: Path | None,
     voxel: float,
     frame_stride: int,
     progress: bool,
 ) -> None:
-    """Fuse DATASET's per-frame detections into an object map, people excluded (ConceptGraphs-style)."""
+    """Fuse DATASET's per-frame detections into an object map, people excluded (ConceptGraphs-style),
+    or import a ConceptGraphs map."""
     from pipeline.dataset import RobotDataset
     from pipeline.detections import make_detector
     from pipeline.mapping.fuse import summary_line, timed_build
 
     robot = RobotDataset(dataset)
+    if cg_map is not None:
+        from pipeline.mapping.conceptgraphs_import import import_conceptgraphs_map
+
+        imported = import_conceptgraphs_map(cg_map, out, robot.scene_id)
+        click.echo(f"imported {len(imported.nodes)} nodes from {cg_map}; wrote {out}")
+        return
     options = {"detections_dir": detections_dir} if detections_dir is not None else {}
+    if detections == "conceptgraphs":
+        options["variant"] = variant
     detector = make_detector(detections, robot, **options)
     result, seconds = timed_build(
         robot, detector, out, voxel=voxel, frame_stride=frame_stride, progress=progress
