@@ -581,16 +581,22 @@ def _components(n_vertices: int, faces: np.ndarray) -> list[np.ndarray]:
     return np.split(order, splits)
 
 
-def _volume(vertices: np.ndarray, faces: np.ndarray) -> float:
-    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
-
-
 def _closed(faces: np.ndarray) -> bool:
-    """Every edge shared by exactly two faces."""
+    """Every edge shared by an even number of faces: one closed surface, or closed pieces
+    welded where they touch (two boxes sharing an edge give it four faces)."""
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
-    return bool(np.all(counts == 2))
+    return bool(np.all(counts % 2 == 0))
+
+
+def _on_hull(vertices: np.ndarray, faces: np.ndarray, planes: np.ndarray, tol: float = 1e-4) -> bool:
+    """Whether every face's centroid lies on the hull's surface: a closed mesh is then convex.
+
+    (Comparing volumes instead miscounts pieces that overlap, and a union of boxes can have
+    every vertex on its hull while not being convex.)"""
+    centroids = vertices[faces].mean(axis=1)
+    gap = np.abs(np.einsum("pi,fi->pf", centroids, planes[:, :3]) + planes[:, 3]).min(axis=1)
+    return bool(gap.max() <= tol)
 
 
 def _part(vertices: np.ndarray, faces: np.ndarray):
@@ -604,7 +610,7 @@ def _part(vertices: np.ndarray, faces: np.ndarray):
     except (QhullError, ValueError):
         return None  # flat or degenerate: nothing to be inside of
     lower, upper = points.min(axis=0), points.max(axis=0)
-    if _closed(faces) and abs(_volume(vertices, faces)) < 0.9 * hull.volume:
+    if _closed(faces) and not _on_hull(vertices, faces, hull.equations):
         return _Solid(vertices[faces], lower, upper)
     # Not convex but open too: the hull is the conservative stand-in.
     return _Convex(hull.equations.copy(), lower, upper)
