@@ -1,7 +1,13 @@
 """A batch of scenes: one plan per scene (its seed and its config), each composable alone.
 
-`plan_batch` derives every scene's seed from the batch seed with numpy's SeedSequence, so
-scene i never depends on composing scenes 0..i-1 and the scenes can run in parallel.
+`plan_batch` derives every scene's seed from the batch seed with numpy's SeedSequence, and
+shares the batch's coverage out before anything is composed: each scene's config carries
+the frames it should hold (`people.required_frames`) so that every frame the config's rooms
+allow is asked of `per_frame + 1` scenes (one spare: a home may lack what a scenario needs),
+spread evenly; and, where a home has two rooms or more, a talk through a door between them
+(`people.required_scenarios`), which gives remote relations a single view rarely confirms.
+Scene i never depends on composing scenes 0..i-1, so the scenes can run in parallel, and the
+same config, scene count and seed give the same plans.
 """
 
 from __future__ import annotations
@@ -10,6 +16,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from synth.config import SynthConfig
+
+PLAN_STREAM = 0xBA7C  # SeedSequence([seed, PLAN_STREAM]): the plan's own draws, apart from scene seeds
+SPARE = 1  # scenes asked for a frame beyond per_frame
+ACROSS_ROOMS = "talking_across_rooms"
 
 
 class ScenePlan(BaseModel):
@@ -27,11 +37,51 @@ def scene_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index]).generate_state(1, dtype=np.uint32)[0])
 
 
-def plan_batch(config: SynthConfig, scenes: int, seed: int) -> list[ScenePlan]:
-    """`scenes` plans; the same config, scene count and seed always give the same plans."""
+def frame_quotas(config: SynthConfig, scenes: int, seed: int, per_frame: int = 3) -> list[list[str]]:
+    """For each scene, the frames it is asked for: every frame the rooms allow, in
+    `per_frame + SPARE` scenes (all of them in a smaller batch), rarest frames first.
+
+    A frame goes to the scenes asked for fewest frames so far, ties broken by the plan's
+    own random order, so the asks spread evenly and no scene gets a frame twice."""
+    from s3dsg.frames.inventory import BENCHMARK_FRAMES
+    from synth.scenarios.templates import SCENARIOS
+
+    rooms = set(config.home.rooms)
+    suits = [s for s in SCENARIOS.values() if rooms & set(s.rooms) and s.people <= config.people.max]
+    givers = {f: sum(f in s.frames for s in suits) for f in BENCHMARK_FRAMES}
+    frames = sorted((f for f, n in givers.items() if n), key=lambda f: (givers[f], f))
+    rng = np.random.default_rng(np.random.SeedSequence([seed, PLAN_STREAM]))
+    tie = rng.permutation(scenes)
+    asked: list[list[str]] = [[] for _ in range(scenes)]
+    for frame in frames:
+        order = sorted(range(scenes), key=lambda i: (len(asked[i]), tie[i]))
+        for i in order[: min(scenes, per_frame + SPARE)]:
+            asked[i].append(frame)
+        tie = rng.permutation(scenes)
+    return asked
+
+
+def plan_batch(config: SynthConfig, scenes: int, seed: int, per_frame: int = 3) -> list[ScenePlan]:
+    """`scenes` plans; the same config, scene count and seed always give the same plans.
+
+    What the config already requires comes first in each scene's lists."""
     if scenes < 1:
         raise ValueError(f"a batch needs at least one scene, not {scenes}")
-    return [ScenePlan(index=i, seed=scene_seed(seed, i), config=config) for i in range(scenes)]
+    from synth.scenarios.templates import SCENARIOS
+
+    people = config.people
+    across = len(config.home.rooms) > 1 and ACROSS_ROOMS in SCENARIOS and people.max >= 2
+    plans = []
+    for index, frames in enumerate(frame_quotas(config, scenes, seed, per_frame)):
+        scenarios = [*people.required_scenarios, *([ACROSS_ROOMS] if across else [])]
+        update = {
+            "required_scenarios": list(dict.fromkeys(scenarios)),
+            "required_frames": list(dict.fromkeys([*people.required_frames, *frames])),
+        }
+        data = config.model_dump()
+        scene_config = SynthConfig.model_validate({**data, "people": {**data["people"], **update}})
+        plans.append(ScenePlan(index=index, seed=scene_seed(seed, index), config=scene_config))
+    return plans
 
 
-__all__ = ["ScenePlan", "plan_batch", "scene_seed"]
+__all__ = ["ScenePlan", "frame_quotas", "plan_batch", "scene_seed"]

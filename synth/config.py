@@ -33,11 +33,32 @@ class HomeConfig(_Section):
 class PeopleConfig(_Section):
     min: int = Field(default=3, ge=1, le=20)
     max: int = Field(default=9, ge=1, le=20)
+    required_scenarios: list[str] = Field(
+        default_factory=list,
+        max_length=20,
+        description="scenarios placed first, each if it fits the home (synth/scenarios/templates.py)",
+    )
+    required_frames: list[str] = Field(
+        default_factory=list,
+        max_length=40,
+        description="frames the home should have: scenarios giving them come next (a batch plan sets it)",
+    )
 
     @model_validator(mode="after")
     def _ordered(self) -> PeopleConfig:
         if self.min > self.max:
             raise ValueError(f"people.min ({self.min}) is larger than people.max ({self.max})")
+        from synth.scenarios.templates import SCENARIOS
+
+        for name in self.required_scenarios:
+            if name not in SCENARIOS:
+                raise ValueError(f"unknown scenario '{name}' (choose from {', '.join(SCENARIOS)})")
+        frames = {f for s in SCENARIOS.values() for f in s.frames}
+        for frame in self.required_frames:
+            if frame not in frames:
+                raise ValueError(
+                    f"no scenario gives the frame '{frame}' (choose from {', '.join(sorted(frames))})"
+                )
         return self
 
 

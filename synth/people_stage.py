@@ -24,6 +24,9 @@ from synth.scenarios.templates import SCENARIOS
 VIEW_HALF_ANGLE = 60.0  # degrees: a target the person looks at must lie in this cone
 MAX_TRIES = 60
 PENETRATION_TOLERANCE = 0.02  # metres a body may reach into furniture (meshes are approximate)
+# How far a body may sink into what it rests on: a seat cushion gives a little, a mattress
+# with its pillows, sheet and blanket more (a body lying in bed is under the turned sheet).
+SUPPORT_ALLOWANCE = {"standing": 0.03, "sitting": 0.03, "lying": 0.08}
 
 HEAD_HEIGHT = {"standing": 1.6, "sitting": 0.75, "lying": 0.15}
 
@@ -46,43 +49,81 @@ def choose_count(config, rng: np.random.Generator) -> int:
 def populate(
     config, rooms, openings, home_builder, structure, rng, face_rng
 ) -> tuple[list[PlacedPerson], list[Item]]:
-    """Place people until the sampled count is reached; returns them and the objects they hold."""
-    home = Home(rooms, home_builder.items, structure.floors)
+    """Place people until the sampled count is reached; returns them and the objects they hold.
+
+    First what the config requires (`people.required_scenarios`, then scenarios giving each
+    of `people.required_frames` the home lacks; a batch plan sets these, see synth/batch.py),
+    each tried `REQUIRED_TRIES` times and given up if it never fits this home, within
+    `people.max`; then scenarios drawn at random, weighted toward frames the home lacks,
+    until the sampled count (or the required people, if more) is reached."""
+    home = Home(rooms, home_builder.items, structure.floors, openings=list(openings))
     wanted = choose_count(config, rng)
-    placed: list[PlacedPerson] = []
-    held_items: list[Item] = []
-    covered: set[str] = set()
+    people_cfg = config.people
+    state = _Populating(home, [], [], set())
     obstacles = _obstacles(home_builder.items, structure)
-    for _ in range(MAX_TRIES):
-        left = wanted - len(placed)
-        if left <= 0:
-            break
-        options = [
-            (s, r) for s in SCENARIOS.values() for r in rooms if r.type in s.rooms and s.people <= left
-        ]
-        if not options:
-            options = [(s, r) for s in SCENARIOS.values() for r in rooms if r.type in s.rooms]
+
+    def attempt(options: list, limit: int) -> bool:
+        """Place one draw from `options`, up to `limit` people in all; False (nothing changed)
+        when it does not fit."""
+        left = limit - len(state.placed)
+        options = [(s, r) for s, r in options if s.people <= left] or options
         # Prefer scenarios that add frames this home does not have yet.
-        weights = np.array([1.0 + 3.0 * len(set(s.frames) - covered) for s, _ in options])
+        weights = np.array([1.0 + 3.0 * len(set(s.frames) - state.covered) for s, _ in options])
         scenario, room = options[int(rng.choice(len(options), p=weights / weights.sum()))]
         taken = set(home.taken)
         try:
-            plans = scenario.template(home, room, rng)[:left]
+            plans = scenario.template(home, room, rng)
+            if len(plans) > left:
+                raise InvalidDraw(f"{scenario.name}: {len(plans)} people, room for {left}")
             people, held = _place_group(
-                scenario.name, plans, home_builder, placed, obstacles, config, rng, face_rng
+                scenario.name, plans, home_builder, state.placed, obstacles, config, rng, face_rng
             )
             # People must not cut the robot's way from room to room.
-            footprints = tuple(_footprint(p.record) for p in [*placed, *people])
+            footprints = tuple(_footprint(p.record) for p in [*state.placed, *people])
             check_reachable(rooms, openings, home_builder.items, config.home.wall_thickness_m / 2, footprints)
         except InvalidDraw:
             home.taken = taken
-            continue
-        placed.extend(people)
-        held_items.extend(held)
-        covered |= {rel.frame for p in people for rel in p.relations}
-    if len(placed) < config.people.min:
-        raise InvalidDraw(f"placed {len(placed)} people, fewer than people.min = {config.people.min}")
-    return placed, held_items
+            return False
+        state.placed.extend(people)
+        state.held.extend(held)
+        state.covered |= {rel.frame for p in people for rel in p.relations}
+        return True
+
+    for name in people_cfg.required_scenarios:
+        options = _options(rooms, lambda s, name=name: s.name == name)
+        for _ in range(REQUIRED_TRIES if options else 0):
+            if len(state.placed) >= people_cfg.max or attempt(options, people_cfg.max):
+                break
+    for frame in people_cfg.required_frames:
+        options = _options(rooms, lambda s, frame=frame: frame in s.frames)
+        for _ in range(REQUIRED_TRIES if options else 0):
+            if frame in state.covered or len(state.placed) >= people_cfg.max:
+                break  # some scenarios give a frame only sometimes: draw until it is there
+            attempt(options, people_cfg.max)
+    every = _options(rooms, lambda s: True)
+    for _ in range(MAX_TRIES):
+        if wanted - len(state.placed) <= 0:
+            break
+        attempt(every, wanted)
+    if len(state.placed) < people_cfg.min:
+        raise InvalidDraw(f"placed {len(state.placed)} people, fewer than people.min = {people_cfg.min}")
+    return state.placed, state.held
+
+
+REQUIRED_TRIES = 12  # draws of one required scenario or frame before the home goes without it
+
+
+@dataclass
+class _Populating:
+    home: Home
+    placed: list[PlacedPerson]
+    held: list[Item]
+    covered: set[str]  # frames the placed people have
+
+
+def _options(rooms, keep) -> list[tuple[object, object]]:
+    """(scenario, room) pairs: scenarios `keep` accepts, in rooms of a type they suit."""
+    return [(s, r) for s in SCENARIOS.values() if keep(s) for r in rooms if r.type in s.rooms]
 
 
 def _footprint(person: ScenePerson) -> np.ndarray:
@@ -138,7 +179,10 @@ def _place_group(name, plans, builder, already, obstacles, config, rng, face_rng
         support = [ob for eid, ob in near if eid == plan.support]
         # The seat or bed may take a cushion's give; anything else is a collision.
         depths = [(penetration_depth(body, [ob]), eid) for eid, ob in near if eid != plan.support]
-        depths += [(penetration_depth(body, [s], support=s), plan.support) for s in support]
+        give = SUPPORT_ALLOWANCE[body.posture]
+        depths += [
+            (penetration_depth(body, [s], support=s, support_allowance=give), plan.support) for s in support
+        ]
         deepest, what = max(depths, default=(0.0, None))
         if deepest > PENETRATION_TOLERANCE:
             raise InvalidDraw(f"{name}: {ids[k]} passes {deepest:.2f} m into {what}")
@@ -162,7 +206,8 @@ def _place_group(name, plans, builder, already, obstacles, config, rng, face_rng
             is_person = target.startswith("@") and target != "@held"
             point = heads[int(target[1:])] if is_person else _item_point(tid, builder.items, held)
             distance = float(np.linalg.norm(point - np.asarray(body.head_position)))
-            if frame in ("SEE", "READ", "USE", "COOK") and not _in_view(body, point):
+            seen = point if is_person else _item_point(tid, builder.items, held, look=True)
+            if frame in ("SEE", "READ", "USE", "COOK") and not _in_view(body, seen):
                 raise InvalidDraw(f"{name}: {ids[k]} cannot see {tid}")
             kind = relation_kind(frame, distance)
             relations.append(Relation(subject=ids[k], frame=frame, object=tid, kind=kind, phrase=phrase))
@@ -198,15 +243,18 @@ def _gaze_point(gaze: str | None, heads, items: list[Item]) -> np.ndarray | None
         return None
     if gaze.startswith("@"):
         return heads[int(gaze[1:])]
-    return _item_point(gaze, items, None)
+    return _item_point(gaze, items, None, look=True)
 
 
-def _item_point(eid: str, items: list[Item], extra) -> np.ndarray:
-    """Where a person looks on an item: a screen or view anchor if it has one, else its centre."""
+def _item_point(eid: str, items: list[Item], extra, look: bool = False) -> np.ndarray:
+    """An item's point for the local/remote rule: a screen or view anchor if it has one, else
+    its centre. With `look`, where the eyes go: a window's view anchor is the spot one stands
+    on to look out, so the eyes go to the glass (its centre) instead."""
+    kinds = ("screen",) if look else ("screen", "view")
     for it in [*items, *([extra] if extra else [])]:
         if it.entity_id == eid:
             for kind, position, _ in it.geometry.anchors:
-                if kind in ("screen", "view"):
+                if kind in kinds:
                     return it.to_world(position)
             return it.to_world((0.0, 0.0, it.size[2] / 2))
     raise InvalidDraw(f"unknown target {eid}")

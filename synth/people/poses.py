@@ -319,6 +319,20 @@ def resting(rng: np.random.Generator) -> Rotations:
     return rot
 
 
+def handing(rng: np.random.Generator) -> Rotations:
+    """Standing, the right arm held out at chest height offering a book."""
+    rot = standing(rng)
+    _arm(rot, rng, "R", (0.08, 0.8, -0.55), (-0.05, 1.0, 0.1), twist=-60.0, hand=(-0.05, 1.0, 0.05))
+    return rot
+
+
+def reaching(rng: np.random.Generator) -> Rotations:
+    """Standing, the right arm reaching forward, palm up, to take something."""
+    rot = standing(rng)
+    _arm(rot, rng, "R", (0.08, 0.75, -0.6), (-0.02, 1.0, 0.0), twist=-80.0, hand=(0.0, 1.0, -0.05))
+    return rot
+
+
 @dataclass(frozen=True)
 class PoseSpec:
     """A named pose: how to build it, its posture and what rests on the support."""
@@ -343,6 +357,8 @@ _SPECS = (
     PoseSpec("cooking", cooking, "standing", "feet", None, "both"),
     PoseSpec("talking", talking, "standing", "feet", None, "right"),
     PoseSpec("resting", resting, "sitting", "seat"),
+    PoseSpec("handing", handing, "standing", "feet", "book", "right"),
+    PoseSpec("reaching", reaching, "standing", "feet", None, "right"),
 )
 POSES: dict[str, PoseSpec] = {s.name: s for s in _SPECS}
 

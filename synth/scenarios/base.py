@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from s3dsg.scene import Room
+from s3dsg.scene import Opening, Room
 from synth.layout.placement import Item
 
 # Template kinds a scenario may ask for by one name: "tv" finds a TV on a stand or on the wall.
@@ -38,6 +38,7 @@ class Home:
     items: list[Item]
     floors: dict[str, str]  # room id -> floor entity id
     taken: set[tuple[str, int]] = field(default_factory=set)  # (entity id, anchor index)
+    openings: list[Opening] = field(default_factory=list)  # doors (joining two rooms) and windows
 
     def in_room(self, room: Room, kind: str) -> list[Item]:
         kinds = KIND_GROUPS.get(kind, {kind})

@@ -115,7 +115,7 @@ def conversation(home: Home, room: Room, rng) -> list[PersonPlan]:
                 _standing(home, room, pos, facing, "talking", "talking", rel, gaze="@1", speaking=True)
             )
         else:
-            rel = [("LISTEN", "@0", "listening to")]
+            rel = [("LISTEN", "@0", "listening to"), ("SEE", "@0", "looking at")]
             plans.append(_standing(home, room, pos, facing, "standing", "listening", rel, gaze="@0"))
     return plans
 
@@ -131,17 +131,11 @@ def tv_on_sofa(home: Home, room: Room, rng) -> list[PersonPlan]:
             if plans:
                 break
             raise
-        plans.append(
-            _sitting(
-                sofa,
-                pos,
-                facing,
-                "sitting",
-                "watching TV",
-                [("SEE", tv.entity_id, "watching")],
-                gaze=tv.entity_id,
-            )
-        )
+        relaxed = rng.uniform() < 0.5  # leaning back into the sofa
+        relations = [("SEE", tv.entity_id, "watching")]
+        relations += [("REST", sofa.entity_id, "relaxing on")] if relaxed else []
+        pose = "resting" if relaxed else "sitting"
+        plans.append(_sitting(sofa, pos, facing, pose, "watching TV", relations, gaze=tv.entity_id))
     return plans
 
 
@@ -156,7 +150,7 @@ def tv_in_bed(home: Home, room: Room, rng) -> list[PersonPlan]:
             facing,
             "lying",
             "watching TV in bed",
-            [("SEE", tv.entity_id, "watching")],
+            [("SEE", tv.entity_id, "watching"), ("REST", bed.entity_id, "resting in")],
             gaze=tv.entity_id,
         )
     ]
@@ -194,10 +188,14 @@ def cooking_and_waiting(home: Home, room: Room, rng) -> list[PersonPlan]:
         gaze=target.entity_id,
     )
     chair, pos, chair_facing = _pick(home, room, "chair", "seat", rng)
-    waiter = _sitting(
-        chair, pos, chair_facing, "sitting", "waiting for food", [("SEE", "@0", "watching")], gaze="@0"
-    )
-    return [cook, waiter]
+    if rng.uniform() < 0.5:  # just watching
+        return [cook, _sitting(chair, pos, chair_facing, "sitting", "waiting for food", [WATCH], gaze="@0")]
+    cook.relations.append(("LISTEN", "@1", "listening to"))
+    chat = [WATCH, ("SPEAK", "@0", "chatting with")]
+    return [cook, _sitting(chair, pos, chair_facing, "sitting", "chatting", chat, gaze="@0", speaking=True)]
+
+
+WATCH = ("SEE", "@0", "watching")
 
 
 def desk_work(home: Home, room: Room, rng) -> list[PersonPlan]:
@@ -274,8 +272,15 @@ def greeting(home: Home, room: Room, rng) -> list[PersonPlan]:
     p0, p1 = centre - d * gap / 2, centre + d * gap / 2
     return [
         _standing(home, room, p0, d, "talking", "greeting", [("INTERACT", "@1", "waving at")], gaze="@1"),
-        _standing(home, room, p1, -d, "standing", "being greeted", [("SEE", "@0", "looking at")], gaze="@0"),
+        _standing(home, room, p1, -d, *_greeted(rng), gaze="@0"),
     ]
+
+
+def _greeted(rng) -> tuple[str, str, list]:
+    """The greeted person looks at the one waving, and half the time waves back."""
+    if rng.uniform() < 0.5:
+        return "standing", "being greeted", [("SEE", "@0", "looking at")]
+    return "talking", "waving back", [("SEE", "@0", "looking at"), ("INTERACT", "@0", "waving back at")]
 
 
 def calling_across(home: Home, room: Room, rng) -> list[PersonPlan]:
@@ -288,29 +293,200 @@ def calling_across(home: Home, room: Room, rng) -> list[PersonPlan]:
     else:
         raise InvalidDraw(f"{room.id}: no spot across the room")
     toward = pos - spot
+    speak = [("SPEAK", "@1", "talking to"), ("SEE", "@1", "looking at")]
+    listen = [("LISTEN", "@0", "listening to"), ("SEE", "@0", "looking at")]
     return [
-        _sitting(
-            sofa, pos, facing, "sitting", "talking", [("SPEAK", "@1", "talking to")], gaze="@1", speaking=True
-        ),
-        _standing(
-            home, room, spot, toward, "standing", "listening", [("LISTEN", "@0", "listening to")], gaze="@0"
-        ),
+        _sitting(sofa, pos, facing, "sitting", "talking", speak, gaze="@1", speaking=True),
+        _standing(home, room, spot, toward, "standing", "listening", listen, gaze="@0"),
     ]
+
+
+def napping_in_bed(home: Home, room: Room, rng) -> list[PersonPlan]:
+    """Someone lying in bed, resting."""
+    bed, pos, facing = _pick(home, room, "bed", "lie", rng)
+    return [_lying(bed, pos, facing, "lying", "napping", [("REST", bed.entity_id, "resting in")])]
+
+
+def visiting_in_bed(home: Home, room: Room, rng) -> list[PersonPlan]:
+    """Someone rests in bed listening to a visitor sitting on the edge of the bed."""
+    bed, pos, facing = _pick(home, room, "bed", "lie", rng)
+    _, seat, seat_facing = _pick(home, room, "bed", "seat", rng)
+    lying = [("REST", bed.entity_id, "resting in"), ("LISTEN", "@1", "listening to")]
+    talk = [("SPEAK", "@0", "talking to"), ("SEE", "@0", "looking at")]
+    return [
+        _lying(bed, pos, facing, "lying", "resting in bed", lying, gaze="@1"),
+        _sitting(bed, seat, seat_facing, "sitting", "visiting", talk, gaze="@0", speaking=True),
+    ]
+
+
+def handing_over(home: Home, room: Room, rng) -> list[PersonPlan]:
+    """One person hands a book to another, who reaches to take it; each looks at the other."""
+    gap = rng.uniform(1.0, 1.15)  # feet to feet: the outstretched hands come within a hand's width
+    centre = _free_spot(home, room, rng, gap / 2 + 0.4)
+    a = rng.uniform(0, 2 * math.pi)
+    d = np.array([math.cos(a), math.sin(a), 0.0])
+    give = [("INTERACT", "@1", "handing a book to"), ("SEE", "@1", "looking at")]
+    take = [("INTERACT", "@0", "taking a book from"), ("SEE", "@0", "looking at")]
+    return [
+        _standing(
+            home,
+            room,
+            centre - d * gap / 2,
+            d,
+            "handing",
+            "handing over a book",
+            give,
+            gaze="@1",
+            held="book",
+        ),
+        _standing(home, room, centre + d * gap / 2, -d, "reaching", "taking a book", take, gaze="@0"),
+    ]
+
+
+ACROSS_M = (1.6, 2.8)  # how far each talker stands from the door they talk through
+SIGHT_MARGIN_M = 0.12  # the line between their heads passes this far inside the door's jambs
+TALL_M = 1.3  # furniture taller than this blocks the line between two heads
+
+
+def talking_across_rooms(home: Home, room: Room, rng) -> list[PersonPlan]:
+    """Someone in this room talks through an open door to someone in the next room.
+
+    Both stand well back from the door (the robot passes through it), facing each other, the
+    line between them through the doorway and clear of the open leaf and tall furniture. In a
+    kitchen the listener may be at the stove, cooking while they listen."""
+    doors = [o for o in home.openings if o.kind == "door" and len(o.rooms) == 2 and room.id in o.rooms]
+    if not doors:
+        raise InvalidDraw(f"{room.id}: no door to another room")
+    door = doors[int(rng.integers(len(doors)))]
+    other = next(r for r in home.rooms if r.id in door.rooms and r.id != room.id)
+    centre = np.asarray(door.center[:2], dtype=float)
+    n = np.asarray(door.normal[:2], dtype=float)
+    if np.dot(_room_centre(other) - centre, n) < 0:
+        n = -n  # n points from this room into the other
+    side = np.array([-n[1], n[0]])
+    blockers = _sight_blockers(home, door.id)
+    stove = _cooking_spot(home, other) if other.type == "kitchen" and rng.uniform() < 0.6 else None
+    half = door.width / 2 - SIGHT_MARGIN_M
+    for attempt in range(240):
+        if attempt == 80:
+            stove = None  # no line from the stove through the door: someone standing instead
+        # A line through the doorway, at most 40 degrees off square; the talkers on it.
+        angle = math.radians(rng.uniform(-40.0, 40.0))
+        along = math.cos(angle) * n + math.sin(angle) * side
+        cross = centre + side * rng.uniform(-half, half)
+        a = cross - along * rng.uniform(*ACROSS_M) / math.cos(angle)
+        b = stove[1][:2] if stove else cross + along * rng.uniform(*ACROSS_M) / math.cos(angle)
+        if not _through_door(a, b, centre, n, side, half):
+            continue
+        if not (_standable(home, room, a, door.id) and (stove or _standable(home, other, b, door.id))):
+            continue
+        if _blocked(a, b, blockers):
+            continue
+        break
+    else:
+        raise InvalidDraw(f"{room.id}: no two spots that see each other through {door.id}")
+    a3, b3 = np.array([*a, FLOOR]), np.array([*b, FLOOR])
+    speak = [("SPEAK", "@1", "calling to"), ("SEE", "@1", "looking at")]
+    caller = _standing(
+        home, room, a3, b3 - a3, "talking", "calling to the next room", speak, gaze="@1", speaking=True
+    )
+    if stove:
+        item, spot, facing, key = stove
+        home.taken.add(key)
+        pans = [it for it in home.items if it.parent == item.entity_id]
+        target = pans[0] if pans else item
+        cook = [
+            ("COOK", target.entity_id, "cooking with"),
+            ("USE", item.entity_id, "using"),
+            ("LISTEN", "@0", "listening to"),
+        ]
+        return [
+            caller,
+            _standing(home, other, spot, facing, "cooking", "cooking", cook, gaze=target.entity_id),
+        ]
+    listen = [("LISTEN", "@0", "listening to"), ("SEE", "@0", "looking at")]
+    return [caller, _standing(home, other, b3, a3 - b3, "standing", "listening", listen, gaze="@0")]
+
+
+def _room_centre(room: Room) -> np.ndarray:
+    return (np.asarray(room.lower, dtype=float) + np.asarray(room.upper, dtype=float)) / 2
+
+
+def _cooking_spot(home: Home, room: Room):
+    """(stove, spot, facing, taken key) of a free stand anchor at a stove in the room, or None."""
+    for item in home.in_room(room, "stove"):
+        for index, spot, facing in home.free_anchors(item, "stand"):
+            return item, spot, facing, (item.entity_id, index)
+    return None
+
+
+def _through_door(a, b, centre, n, side, half: float) -> bool:
+    """Whether segment a-b crosses the door's wall plane within `half` of its centre."""
+    da, db = float(np.dot(a - centre, n)), float(np.dot(b - centre, n))
+    if da >= 0 or db <= 0:
+        return False
+    cross = a + (b - a) * (-da / (db - da))
+    return abs(float(np.dot(cross - centre, side))) <= half
+
+
+def _standable(home: Home, room: Room, p, door_id: str, clearance: float = 0.4) -> bool:
+    """A floor point inside the room, clear of blocking furniture and of every door's way."""
+    if not (room.lower[0] + clearance < p[0] < room.upper[0] - clearance):
+        return False
+    if not (room.lower[1] + clearance < p[1] < room.upper[1] - clearance):
+        return False
+    for it in home.items:
+        if it.kind == "door":
+            keep = DOOR_KEEPOUT + (0.25 if it.entity_id == door_id else clearance)
+            if np.hypot(*(p[:2] - it.pose[:2, 3])) < keep:
+                return False
+        elif it.blocks and it.room == room.id and not _clear(it, p[0], p[1], clearance):
+            return False
+    return True
+
+
+def _sight_blockers(home: Home, door_id: str) -> list[np.ndarray]:
+    """2D points that block a line of sight: the open door leaf, and tall furniture's outlines."""
+    out = []
+    for it in home.items:
+        if it.entity_id == door_id:
+            # The leaf stands out of the wall (the frame is within it): its vertices beyond the wall.
+            pts = np.concatenate([m.vertices for m in it.geometry.parts])
+            beyond = pts[np.abs(pts[:, 1]) > it.size[1] / 2 + 0.02]
+            out.append(beyond @ it.pose[:3, :3].T[:, :2] + it.pose[:2, 3])
+        elif it.blocks and it.size[2] > TALL_M and it.kind not in ("door", "window"):
+            x0, y0, x1, y1 = it.footprint
+            out.append(np.array([[x, y] for x in np.linspace(x0, x1, 6) for y in np.linspace(y0, y1, 6)]))
+    return [p for p in out if len(p)]
+
+
+def _blocked(a, b, blockers: list[np.ndarray], margin: float = 0.1) -> bool:
+    """Whether any blocker point lies within `margin` of segment a-b (2D)."""
+    ab = b - a
+    for pts in blockers:
+        t = np.clip(((pts - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+        if (np.linalg.norm(a + t[:, None] * ab - pts, axis=1) < margin).any():
+            return True
+    return False
 
 
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
         Scenario(
-            "conversation", ("living_room", "kitchen", "study"), ("SPEAK", "LISTEN", "STAND"), 3, conversation
+            "conversation",
+            ("living_room", "kitchen", "study"),
+            ("SPEAK", "LISTEN", "SEE", "STAND"),
+            3,
+            conversation,
         ),
-        Scenario("tv_on_sofa", ("living_room",), ("SIT", "SEE"), 2, tv_on_sofa),
-        Scenario("tv_in_bed", ("bedroom",), ("LIE", "SEE"), 1, tv_in_bed),
+        Scenario("tv_on_sofa", ("living_room",), ("SIT", "SEE", "REST"), 2, tv_on_sofa),
+        Scenario("tv_in_bed", ("bedroom",), ("LIE", "SEE", "REST"), 1, tv_in_bed),
         Scenario("reading_in_armchair", ("living_room", "study"), ("SIT", "READ"), 1, reading_in_armchair),
         Scenario(
             "cooking_and_waiting",
             ("kitchen",),
-            ("COOK", "USE", "STAND", "SIT", "SEE"),
+            ("COOK", "USE", "STAND", "SIT", "SEE", "SPEAK", "LISTEN"),
             2,
             cooking_and_waiting,
         ),
@@ -326,6 +502,26 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario("resting_on_sofa", ("living_room",), ("SIT", "REST"), 1, resting_on_sofa),
         Scenario("phone_standing", ("living_room", "kitchen", "study"), ("STAND", "USE"), 1, phone_standing),
         Scenario("greeting", ("living_room", "kitchen"), ("INTERACT", "SEE", "STAND"), 2, greeting),
-        Scenario("calling_across", ("living_room",), ("SPEAK", "LISTEN", "SIT", "STAND"), 2, calling_across),
+        Scenario(
+            "calling_across", ("living_room",), ("SPEAK", "LISTEN", "SEE", "SIT", "STAND"), 2, calling_across
+        ),
+        Scenario("napping_in_bed", ("bedroom",), ("LIE", "REST"), 1, napping_in_bed),
+        Scenario(
+            "visiting_in_bed",
+            ("bedroom",),
+            ("LIE", "REST", "SIT", "SPEAK", "LISTEN", "SEE"),
+            2,
+            visiting_in_bed,
+        ),
+        Scenario(
+            "handing_over", ("living_room", "kitchen", "study"), ("INTERACT", "SEE", "STAND"), 2, handing_over
+        ),
+        Scenario(
+            "talking_across_rooms",
+            ("living_room", "kitchen", "bedroom", "study"),
+            ("SPEAK", "LISTEN", "SEE", "STAND"),
+            2,
+            talking_across_rooms,
+        ),
     )
 }
