@@ -8,8 +8,7 @@ Composes benchmark homes (`synth.compose.compose(load_config('benchmark'), seed)
 person-to-person SPEAK, LISTEN or INTERACT edge). In each it plans both paths with the
 default NavigationConfig on the ground-truth graph and the scene's occupancy, for `--pairs`
 random start/goal pairs (free cells of the largest free region, at least 3 m apart) and
-`--across` pairs placed on opposite sides of a conversation (0.8 to 3 m from its midpoint, the
-straight line between them free, so the shortest path cuts between the two people).
+`--across` pairs placed on opposite sides of a conversation (0.8 to 3 m from its midpoint).
 Prints one row per pair and a summary: time to the first solution and to the reported one,
 and the social path's extra length against the social cost it avoids.
 """
@@ -82,11 +81,8 @@ def random_pairs(free: np.ndarray, count: int, rng: np.random.Generator) -> list
 
 
 def across_pairs(grid, segments, count: int, rng: np.random.Generator) -> list[tuple]:
-    """Start and goal on opposite sides of a person-to-person segment, near its midpoint, with
-    the straight line between them free: the robot could cut between the two people."""
-    from pipeline.navigation.planner import MotionChecker
-
-    line_free = MotionChecker(grid, 0.25)
+    """Start and goal on opposite sides of a person-to-person segment, near its midpoint, in
+    the same free region (the summary looks apart at those whose shortest path cuts through)."""
     talks = [s for s in segments if s.frame in CONVERSATION]
     pairs, tries = [], 0
     while talks and len(pairs) < count and tries < 5000:
@@ -98,7 +94,7 @@ def across_pairs(grid, segments, count: int, rng: np.random.Generator) -> list[t
         offset = rng.uniform(-0.4, 0.4) * np.hypot(*(b - a)) * along
         p = mid + offset + normal * rng.uniform(0.8, 3.0)
         q = mid - offset - normal * rng.uniform(0.8, 3.0)
-        if grid.free(np.stack([p, q])).all() and line_free(p, q):
+        if grid.free(np.stack([p, q])).all() and grid.connected(tuple(p), tuple(q)):
             pairs.append((tuple(np.round(p, 3)), tuple(np.round(q, 3)), "across"))
     return pairs
 
@@ -160,6 +156,14 @@ def summarise(rows: list[dict], label: str) -> None:
         f"shortest meets social cost: {len(met)}/{len(rows)}; "
         f"no route avoids every segment: {sum(r['must_cross'] for r in rows)}/{len(rows)}"
     )
+    cut = [r for r in rows if r["shortest_crosses"]]
+    if cut:
+        print(
+            f"  where the shortest crosses a segment ({len(cut)}): the social path avoids it in "
+            f"{sum(not r['social_crosses'] for r in cut)}, extra length mean "
+            f"{np.mean([r['social_length'] - r['shortest_length'] for r in cut]):.3f} m, cost avoided mean "
+            f"{np.mean([r['shortest_cost'] - r['social_cost'] for r in cut]):.3f}"
+        )
     if met:
         extra_m = [r["social_length"] - r["shortest_length"] for r in met]
         avoided_m = [r["shortest_cost"] - r["social_cost"] for r in met]
