@@ -10,6 +10,7 @@ from pipeline.evaluation.cli import benchmark, evaluate, query
 from pipeline.mapping.cli import map_command
 from pipeline.navigation.cli import navigate
 from pipeline.run_cli import run
+from pipeline.view import view_command
 
 
 @click.group(no_args_is_help=True)
@@ -23,6 +24,7 @@ app.add_command(benchmark)
 app.add_command(map_command)
 app.add_command(navigate)
 app.add_command(run)
+app.add_command(view_command)
 
 
 @app.command("serialize")
