@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from pipeline.config import RunConfig
 from pipeline.reason.consolidate import Observation
@@ -25,6 +26,13 @@ from pipeline.reason.descriptor import (
 from pipeline.reason.perception import FramePerception
 from pipeline.reason.solver import accept, solve_call
 from pipeline.reasoners.base import CallOutcome, Reasoner, ReasonerCall
+
+
+@dataclass(frozen=True)
+class Later:
+    """The rest of a frame's work, to run once the fused people are ready."""
+
+    run: Callable
 
 
 class _Frame:
@@ -113,10 +121,16 @@ def reason(
     observations, remote, ungrounded = ground(fp, answer)
     if ungrounded:
         f.record("ungrounded", items=ungrounded)
-    if remote:
-        f.wait(people_ready)  # the context estimator renders every other person too
-        observations += _solve_remote(f, model, reasoner, fp, config, remote, descriptions)
-    return f.done(observations)
+    if not remote:
+        return f.done(observations)
+
+    def solve():  # the context estimator renders every other person: it needs the fused people
+        f.wait(people_ready)
+        found = _solve_remote(f, model, reasoner, fp, config, remote, descriptions)
+        return f.done(observations + found)
+
+    # Before the people are fused, hand the rest back rather than hold a pool thread waiting.
+    return solve() if people_ready.is_set() else Later(solve)
 
 
 def _solve_remote(

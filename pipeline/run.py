@@ -77,7 +77,7 @@ def run_pipeline(
 def _perceive_and_reason(model: SceneModel, reasoner, config: RunConfig, progress: bool):
     """Perception on this thread; each frame with people goes to the pool as soon as it is
     perceived. Frames wait on `people_ready` only where they need the fused people."""
-    from pipeline.methods import METHODS
+    from pipeline.methods import METHODS, Later
 
     method = METHODS[config.method]
     people_ready = threading.Event()
@@ -95,6 +95,8 @@ def _perceive_and_reason(model: SceneModel, reasoner, config: RunConfig, progres
         model.finish_people()
         people_ready.set()
         with _bar(len(futures), progress, "reasoning") as tick:
+            # frames that handed back their solver step go round once more, in frame order
+            futures = [pool.submit(r.run) if isinstance(r := f.result(), Later) else f for f in futures]
             outcomes = []
             for f in futures:
                 outcomes.append(f.result())
