@@ -72,7 +72,7 @@ def with_frames(config: SynthConfig, frames: int | None) -> SynthConfig:
     return config.model_copy(update={"camera": config.camera.model_copy(update={"frames": frames})})
 
 
-def plan_jobs(config: SynthConfig, scenes: int, seed: int, out: Path, formats: list[str]) -> BatchFile:
+def plan_jobs(config: SynthConfig, scenes: int, seed: int, formats: list[str]) -> BatchFile:
     """The batch's scenes, each with its own seed and config from `plan_batch`."""
     from synth.batch import plan_batch
 
@@ -139,7 +139,7 @@ def run_benchmark(
     if executor not in EXECUTORS:
         raise InputError(f"unknown executor '{executor}'; known: {', '.join(sorted(EXECUTORS))}")
     runner = EXECUTORS[executor](workers=workers, retries=retries, address=address)
-    batch = plan_jobs(config, scenes, seed, out, formats)
+    batch = plan_jobs(config, scenes, seed, formats)
     check_batch(out, batch)
     out.mkdir(parents=True, exist_ok=True)
     write_model(out / BATCH_FILE, batch)

@@ -56,11 +56,16 @@ class RayExecutor:
         timings = {"ray_init_s": time.perf_counter() - start}
         try:
             task = ray.remote(num_cpus=1, max_retries=self.retries)(run_scene)
-            pending = [task.remote(job) for job in jobs]
+            refs = {task.remote(job): job for job in jobs}
+            pending = list(refs)
             while pending:
                 done, pending = ray.wait(pending, num_returns=1)
                 for ref in done:
-                    on_done(ray.get(ref))
+                    try:
+                        outcome = ray.get(ref)
+                    except ray.exceptions.RayError as exc:  # e.g. its worker died more than `retries` times
+                        raise RuntimeError(f"{refs[ref].name}: {type(exc).__name__}: {exc}") from None
+                    on_done(outcome)
         finally:
             if owned:
                 stop = time.perf_counter()
