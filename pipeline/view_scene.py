@@ -392,6 +392,7 @@ def overlay_summary(report: SceneReport) -> str:
     counts = {s: sum(o.status == s for o in report.outcomes) for s in STATUS_COLOURS}
     lines = [
         f"**Ground truth** ({report.scene_id}; IoU >= {report.iou_threshold}, voxel {report.voxel} m)",
+        "",
         f"P {100 * m.precision:.1f}  R {100 * m.recall:.1f}  F1 {100 * m.f1:.1f}",
         "",
         *(f"- {STATUS_NAMES[s]} `#%02x%02x%02x`: {counts[s]}" % STATUS_COLOURS[s] for s in STATUS_COLOURS),
