@@ -115,7 +115,9 @@ def fit_to_size(geometry: AssetGeometry, size: np.ndarray) -> AssetGeometry:
     support = (
         None if geometry.support_height is None else float(geometry.support_height * scale[2] + offset[2])
     )
-    return AssetGeometry(parts, anchors, np.asarray(size, float), geometry.textures, support)
+    return AssetGeometry(
+        parts, anchors, np.asarray(size, float), geometry.textures, support, geometry.outside
+    )
 
 
 def _scaled_part(part: MeshData, scale: np.ndarray, offset: np.ndarray) -> MeshData:

@@ -23,7 +23,8 @@ class AssetGeometry:
     parts: one MeshData per material; anchors: (kind, position m, unit facing) in the local
     frame; size: (w, d, h) m; textures: name -> (H, W, 3) uint8 image, which a part's
     `Material.texture` names as `textures/{name}.png`; support_height: the height of the top
-    surface things are placed on, or None.
+    surface things are placed on, or None; outside: names of parts that may reach beyond the
+    size box (an open door's leaf), left out of `bounds` and so of the fit to size.
     """
 
     parts: list[MeshData]
@@ -31,10 +32,11 @@ class AssetGeometry:
     size: np.ndarray
     textures: dict[str, np.ndarray] = field(default_factory=dict)
     support_height: float | None = None
+    outside: frozenset[str] = frozenset()
 
     def bounds(self) -> np.ndarray:
-        """(2, 3): lower and upper corners of all parts."""
-        corners = np.concatenate([p.bounds() for p in self.parts])
+        """(2, 3): lower and upper corners of the parts that fill the size box."""
+        corners = np.concatenate([p.bounds() for p in self.parts if p.name not in self.outside])
         return np.stack([corners.min(0), corners.max(0)])
 
     def triangle_count(self) -> int:

@@ -90,7 +90,9 @@ def door(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeome
         anchor("stand", (0.0, -STAND_DISTANCE - d / 2, 0.0), (0, 1, 0)),
         anchor("use", tuple(float(v) for v in grip[:3]), (1, 0, 0)),
     ]
-    return parts.geometry(size, anchors)
+    geometry = parts.geometry(size, anchors)
+    geometry.outside = frozenset({"leaf", "handle"})  # the frame fills the size box; the leaf swings out
+    return geometry
 
 
 def open_leaf_outlines(width: float) -> list[np.ndarray]:
