@@ -226,31 +226,41 @@ def edge_arcs(run: Run) -> list[Arc]:
 
 def read_clouds(run: Run) -> tuple[Cloud | None, Cloud | None]:
     """All node clouds as one (ceilings apart), evenly strided to at most MAX_POINTS."""
-    shown: list[np.ndarray] = []
-    hidden: list[np.ndarray] = []
+    shown: list[Cloud] = []
+    hidden: list[Cloud] = []
     for node in run.graph.nodes():
         if node.point_cloud is None:
             continue
         path = run.root / node.point_cloud
         if not path.is_file():
             raise InputError(f"{run.root}: node {node.id}'s cloud {node.point_cloud} is missing")
-        (hidden if node.semantic_class in HIDDEN_CLOUD else shown).append(read_ply(path))
-    return _cloud(shown), _cloud(hidden)
+        (hidden if node.semantic_class in HIDDEN_CLOUD else shown).append(node_cloud(node.id, read_ply(path)))
+    return _joined(shown), _joined(hidden)
 
 
-def _cloud(parts: list[np.ndarray]) -> Cloud | None:
-    if not parts or not sum(len(p) for p in parts):
+def node_colour(node_id: str) -> RGB:
+    """A stable colour per node id, for clouds that carry none."""
+    h = zlib.crc32(node_id.encode("utf-8"))
+    return tuple(70 + ((h >> s) & 0xFF) * 150 // 255 for s in (0, 8, 16))  # type: ignore[return-value]
+
+
+def node_cloud(node_id: str, ply: np.ndarray) -> Cloud:
+    """A node's points and colours: its own, or the node's colour where it has none (all black)."""
+    xyz = np.stack([ply["x"], ply["y"], ply["z"]], axis=1).astype(np.float32)
+    if {"red", "green", "blue"} <= set(ply.dtype.names or ()):
+        rgb = np.stack([ply["red"], ply["green"], ply["blue"]], axis=1).astype(np.uint8)
+        if rgb.any():
+            return Cloud(xyz, rgb)
+    return Cloud(xyz, np.tile(np.array(node_colour(node_id), np.uint8), (len(xyz), 1)))
+
+
+def _joined(parts: list[Cloud]) -> Cloud | None:
+    if not sum(len(p.points) for p in parts):
         return None
-    names = set(parts[0].dtype.names or ())
-    xyz = np.concatenate([np.stack([p["x"], p["y"], p["z"]], axis=1) for p in parts]).astype(np.float32)
-    if {"red", "green", "blue"} <= names and all(
-        {"red", "green", "blue"} <= set(p.dtype.names) for p in parts
-    ):
-        rgb = np.concatenate([np.stack([p["red"], p["green"], p["blue"]], axis=1) for p in parts])
-    else:
-        rgb = np.full(xyz.shape, 170)
+    xyz = np.concatenate([p.points for p in parts])
+    rgb = np.concatenate([p.colours for p in parts])
     step = max(1, math.ceil(len(xyz) / MAX_POINTS))  # an even stride keeps it deterministic
-    return Cloud(xyz[::step], rgb[::step].astype(np.uint8))
+    return Cloud(xyz[::step], rgb[::step])
 
 
 def boxes_and_people(run: Run) -> tuple[list[BoxItem], list[Person]]:

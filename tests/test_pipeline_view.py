@@ -39,6 +39,7 @@ from pipeline.view_scene import (
     hex_rgb,
     load_view,
     look_rotation,
+    node_colour,
 )
 from s3dsg.camera import CameraIntrinsics, CameraPose, Trajectory
 from s3dsg.cli import run as cli
@@ -54,7 +55,7 @@ HEADS = {"person_a": (1.2, 1.2, 1.6), "person_b": (3.2, 1.2, 1.6)}
 BOXES = {  # GT id -> (run id, lower, upper, rgb)
     "person_a": ("person_1", (1.0, 1.0, 0.0), (1.4, 1.4, 1.7), (200, 150, 130)),
     "person_b": ("person_2", (3.0, 1.0, 0.0), (3.4, 1.4, 1.7), (190, 140, 120)),
-    "tv_1": ("tv_3", (2.0, 3.8, 0.8), (2.8, 3.9, 1.3), (20, 20, 20)),
+    "tv_1": ("tv_3", (2.0, 3.8, 0.8), (2.8, 3.9, 1.3), (0, 0, 0)),  # no colour, as the map writes
     "sofa_1": ("sofa_4", (0.5, 2.5, 0.0), (1.8, 3.3, 0.8), (60, 90, 160)),
     "floor_1": ("floor_5", (0.0, 0.0, -0.02), (4.0, 4.0, 0.0), (150, 120, 90)),
 }
@@ -246,6 +247,18 @@ def test_view_of_a_hand_built_run(hand) -> None:
     np.testing.assert_allclose(social.points[1], (2.2, 2.2, 0.03))  # just above the floor box's top (z 0)
 
 
+def test_clouds_keep_their_colours_or_take_their_nodes(hand, monkeypatch) -> None:
+    run, _ = hand
+    cloud = load_view(run).cloud
+    tv, sofa = (Box3D.from_bounds(*BOXES[g][1:3]) for g in ("tv_1", "sofa_1"))
+    assert (cloud.colours[tv.contains(cloud.points)] == node_colour("tv_3")).all()  # black: the node's
+    assert (cloud.colours[sofa.contains(cloud.points)] == (60, 90, 160)).all()  # its own colours
+    assert node_colour("tv_3") != node_colour("sofa_4")
+    total = len(cloud.points)
+    monkeypatch.setattr("pipeline.view_scene.MAX_POINTS", total // 3)
+    assert len(load_view(run).cloud.points) <= total // 3
+
+
 def test_without_ground_truth_or_dataset(hand, tmp_path: Path) -> None:
     run, gt = hand
     (run / "run.json").write_text(json.dumps({"dataset": str(tmp_path / "moved")}))
@@ -297,6 +310,7 @@ def test_server_binds_loopback_and_answers_a_client(hand) -> None:
         loop.run(client.connect())
         loop.run(client.wait_for(lambda: client.has_text("frame **000000** (marker image)")))
         assert viewer.current.visible and not any(h.visible for h in viewer.overlay_handles)
+        assert viewer.layers["point cloud"][0].points.dtype == np.float32  # not viser's float16 default
         assert {"point cloud", "boxes", "labels", "people", "relations", "camera", "navigation"} <= set(
             viewer.layers
         )
