@@ -324,6 +324,11 @@ def test_cli_writes_json_and_png_and_refuses_a_bad_start(tmp_path, capsys):
     )
     assert data["config"]["planner"]["seed"] == 5 and data["config"]["planner"]["max_batches"] == 6
     assert (out / "navigation.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from PIL import Image
+
+    pixels = np.asarray(Image.open(out / "navigation.png").convert("RGB")).reshape(-1, 3).astype(int)
+    for colour in ((31, 119, 180), (214, 39, 40)):  # matplotlib's tab:blue (shortest), tab:red (social)
+        assert (np.abs(pixels - colour).sum(axis=1) < 30).sum() > 200
     assert not list(out.glob(".*.tmp"))
     capsys.readouterr()
     assert run(["pipeline", "navigate", str(run_dir), "--start", "0.02,3", "--goal", "7,3"]) == 2
