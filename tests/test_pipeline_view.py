@@ -338,6 +338,41 @@ def test_server_binds_loopback_and_answers_a_client(hand) -> None:
         viewer.stop()
 
 
+def test_cli_prints_the_url_it_bound_and_stops_on_ctrl_c(hand) -> None:
+    import signal
+    import subprocess
+    import sys
+    import threading
+
+    run, gt = hand
+    port = free_port()
+    code = f"import sys; from s3dsg.cli import run; sys.exit(run(['pipeline', 'view', {str(run)!r}, "
+    code += f"'--gt', {str(gt)!r}, '--port', '{port}']))"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    watchdog = threading.Timer(30, proc.kill)  # reading stdout has no timeout of its own
+    watchdog.start()
+    try:
+        lines = []
+        for line in proc.stdout:
+            lines.append(line)
+            if line.startswith("serving"):
+                break
+        assert lines and lines[-1].strip() == f"serving {run} at http://127.0.0.1:{port} (Ctrl-C to stop)", (
+            lines
+        )
+        with socket.create_connection(("127.0.0.1", port), timeout=5):
+            pass
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        watchdog.cancel()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
 # --- headless Chromium on a real run ----------------------------------------------------------
 
 CHROMIUM = Path("/usr/bin/chromium")
