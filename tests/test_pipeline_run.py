@@ -133,3 +133,59 @@ def test_conceptgraphs_detections_and_an_imported_map_plug_in(dataset, reason_ru
     assert cli(["pipeline", "map", str(dataset), "--out", str(tmp_path / "m" / "map.json"),
                 "--detections", "conceptgraphs", "--no-progress"]) == 0  # fmt: skip
     assert (tmp_path / "m" / "map.json").is_file()
+
+
+def _scripted_vlm():
+    """Answers like a VLM would: valid for each call's schema, one remote activity per frame."""
+    from chat_server import Reply, minimal_instance, request_schema
+
+    def reply(body):
+        schema = request_schema(body) or {}
+        value = minimal_instance(schema)
+        if {"local", "remote"} <= set(schema.get("properties", {})):
+            value["remote"] = [{"person": 1, "phrase": "looking at something"}]
+        return Reply(content=json.dumps(value))
+
+    return reply
+
+
+def test_the_openai_back_end_runs_the_method_and_a_rerun_makes_no_calls(dataset, reason_run, tmp_path):
+    from chat_server import ChatServer, image_urls
+
+    map_path = str(reason_run / "map" / "map.json")
+    with ChatServer(default=_scripted_vlm()) as server:
+        reasoner = {"name": "openai", "model": "test-vlm", "base_url": server.url, "concurrency": 3}
+        config = RunConfig(map_path=map_path, reasoner=reasoner)
+        first = run_pipeline(dataset, tmp_path / "run", config, progress=False).info
+        made = len(server.requests)
+        # describe, propose and solve calls; a call identical to an earlier one is answered from the cache
+        assert made == first.calls - first.cache_hits and first.calls > 2 * first.frames_with_people
+        urls = [image_urls(r["body"]) for r in server.requests]
+        # the marked images go with calls 1 and 2 (the solver's call 3 is text only)
+        assert sum(1 for u in urls if u) >= first.frames_with_people and any(not u for u in urls)
+        assert all(len(u) <= 1 and url.startswith("data:image/jpeg;base64,") for u in urls for url in u)
+        again = run_pipeline(dataset, tmp_path / "run", config, progress=False).info
+        assert len(server.requests) == made and again.cache_hits == again.calls == first.calls
+    assert SocialSceneGraph.load(tmp_path / "run" / "graph.json").humans
+
+
+def test_an_unreachable_server_or_a_missing_key_is_one_line(
+    dataset, reason_run, tmp_path, capsys, monkeypatch
+):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # nothing listens here once the socket closes
+    map_path = str(reason_run / "map" / "map.json")
+    base = ["pipeline", "run", str(dataset), "--out", str(tmp_path / "r"), "--map", map_path]
+    base += ["--reasoner", "openai", "--model", "m", "--quiet"]
+    assert cli([*base, "--base-url", f"http://127.0.0.1:{port}/v1", "--max-retries", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot reach" in err and len(err.strip().splitlines()) == 1
+    monkeypatch.delenv("S3DSG_TEST_NO_KEY", raising=False)
+    assert (
+        cli([*base, "--base-url", "https://api.example.invalid/v1", "--api-key-env", "S3DSG_TEST_NO_KEY"])
+        == 2
+    )
+    assert "S3DSG_TEST_NO_KEY" in capsys.readouterr().err
