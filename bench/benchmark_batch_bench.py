@@ -31,9 +31,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--frames", type=int, default=None, help="frames per scene (default: the preset's)")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--executors", nargs="+", default=["local", "ray"])
+    parser.add_argument("--executors", nargs="*", default=["local", "ray"])
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--json", type=Path, help="also write the figures here")
+    parser.add_argument("--ray-tasks", type=int, default=0, help="also time this many no-op Ray tasks")
     args = parser.parse_args()
 
     from s3dsg.errors import InputError
@@ -71,12 +72,44 @@ def main() -> None:
         overhead = (figures["ray"]["wall_s"] - figures["local"]["wall_s"]) / args.scenes
         figures["ray_overhead_per_scene_s"] = {"value": overhead}
         print(f"ray overhead per scene: {overhead:.2f} s (start-up included)")
+    if args.ray_tasks:
+        figures["ray_noop"] = ray_noop(config, args.ray_tasks, args.workers)
+        print("ray no-op tasks: " + ", ".join(f"{k} {v:.3f}" for k, v in figures["ray_noop"].items()))
     meta = {"scenes": args.scenes, "frames": config.camera.frames, "workers": args.workers,
             "preset": args.preset, "machine": platform.processor() or platform.machine()}  # fmt: skip
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         text = json.dumps({"meta": meta, "figures": figures}, indent=2) + "\n"
         args.json.write_text(text, encoding="utf-8")
+
+
+def _noop(job) -> int:
+    return job.index
+
+
+def ray_noop(config, tasks: int, workers: int) -> dict[str, float]:
+    """Ray's own cost, free of rendering noise: start-up, a round of no-op tasks that take a
+    scene's job (the first wave starts the worker processes) and shut-down."""
+    import ray
+
+    from synth.executors.base import SceneJob
+
+    out = Path("/nonexistent")
+    jobs = [SceneJob(index=i, name=f"s{i}", seed=i, config=config, out=out) for i in range(tasks)]
+    start = time.perf_counter()
+    ray.init(num_cpus=workers, include_dashboard=False)
+    init = time.perf_counter() - start
+    task = ray.remote(num_cpus=1, max_retries=3)(_noop)
+    start = time.perf_counter()
+    ray.get([task.remote(j) for j in jobs])
+    first = time.perf_counter() - start
+    start = time.perf_counter()
+    ray.get([task.remote(j) for j in jobs])
+    warm = time.perf_counter() - start
+    start = time.perf_counter()
+    ray.shutdown()
+    return {"init_s": init, "first_round_per_task_s": first / tasks, "warm_per_task_s": warm / tasks,
+            "shutdown_s": time.perf_counter() - start}  # fmt: skip
 
 
 if __name__ == "__main__":
