@@ -77,9 +77,11 @@ def summary_table(rows: list[dict[str, object]]) -> pd.DataFrame:
     return pd.concat([table, pd.DataFrame([total])], ignore_index=True)
 
 
-def markdown_table(header: list[str], rows: list[list[object]]) -> str:
-    """A GitHub-flavoured Markdown table; numbers right-aligned."""
-    numeric = [all(isinstance(r[i], (int, np.integer)) for r in rows) for i in range(len(header))]
+def markdown_table(header: list[str], rows: list[list[object]], right: set[int] | None = None) -> str:
+    """A GitHub-flavoured Markdown table; columns of numbers (or those in `right`) right-aligned."""
+    right = right or set()
+    ints = (int, np.integer)
+    numeric = [i in right or all(isinstance(r[i], ints) for r in rows) for i in range(len(header))]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---:" if n else "---" for n in numeric) + "|"]
     lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in rows]
     return "\n".join(lines)
@@ -97,13 +99,13 @@ def summary_markdown(batch: BatchFile, table: pd.DataFrame, coverage, camera) ->
     aggregate = [
         ["Total unique humans", int(total["people"])],
         ["Total relationships (GT)", int(total["relations"])],
-        ["  local", int(total["local"])],
-        ["  remote", int(total["remote"])],
+        ["Relationships, local", int(total["local"])],
+        ["Relationships, remote", int(total["remote"])],
         *[[f"{q.capitalize()} queries", int(total[f"queries_{q}"])] for q in QUERY_TYPES],
         ["Answer points (answers over all queries)", int(total["answer_points"])],
         ["Unique activity types (of the benchmark's 11)", len(frames_seen)],
-        ["Frames with a person (300+ px)", f"{int(total['frames_with_person'])} of {int(total['frames'])}"
-         f" ({share:.0f}%)"],
+        ["Frames with a person (300+ px at 640x480)",
+         f"{int(total['frames_with_person'])} of {int(total['frames'])} ({share:.0f}%)"],
     ]  # fmt: skip
     by_frame = [
         [
@@ -127,7 +129,7 @@ def summary_markdown(batch: BatchFile, table: pd.DataFrame, coverage, camera) ->
         "",
         "## Aggregate (as the paper's table I)",
         "",
-        markdown_table(["Information", "Count"], aggregate),
+        markdown_table(["Information", "Count"], aggregate, right={1}),
         "",
         f"Activities: {', '.join(frames_seen) or 'none'}"
         + (f"; missing: {', '.join(missing)}" if missing else ""),
