@@ -82,6 +82,13 @@ class _Frame:
     def record(self, stage: str, **fields) -> None:
         self.out.trace.append({"frame": self.fp.frame, "stage": stage, **fields})
 
+    def pause(self) -> None:
+        """Stop the clock while the frame's rest waits in the pool's queue."""
+        self.paused_at = time.perf_counter()
+
+    def resume(self) -> None:
+        self.waited += time.perf_counter() - self.paused_at
+
     def done(self, observations: list[Observation]):
         self.out.observations = observations
         elapsed = time.perf_counter() - self.start - self.waited
@@ -124,13 +131,18 @@ def reason(
     if not remote:
         return f.done(observations)
 
-    def solve():  # the context estimator renders every other person: it needs the fused people
+    def solve(resumed: bool = False):  # the context estimator renders every other person
+        if resumed:
+            f.resume()
         f.wait(people_ready)
         found = _solve_remote(f, model, reasoner, fp, config, remote, descriptions)
         return f.done(observations + found)
 
     # Before the people are fused, hand the rest back rather than hold a pool thread waiting.
-    return solve() if people_ready.is_set() else Later(solve)
+    if people_ready.is_set():
+        return solve()
+    f.pause()
+    return Later(lambda: solve(resumed=True))
 
 
 def _solve_remote(
@@ -154,7 +166,9 @@ def _solve_remote(
             continue
         if cue.node not in seen_cache:
             others = [e for e in model.entities if e.id != cue.node]
+            t = time.perf_counter()
             seen_cache[cue.node] = visible_entities(cue.head, others, config.context)
+            f.out.context_s += time.perf_counter() - t
             f.record(
                 "context",
                 person=cue.node,

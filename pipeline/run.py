@@ -44,6 +44,7 @@ class FrameOutcome:
     prompt_tokens: int = 0
     completion_tokens: int = 0
     descriptions: dict[str, str] = field(default_factory=dict)  # person -> physical state
+    context_s: float = 0.0  # the interaction context estimator's share of pipeline_s
 
 
 @dataclass

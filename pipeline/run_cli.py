@@ -19,6 +19,12 @@ def _choices(table: str) -> list[str]:
 @click.command("run")
 @click.argument("dataset", type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="The run folder.")
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(path_type=Path, dir_okay=False),
+    help="RunConfig as TOML or YAML (context frustum, pruning, reasoner, ...); flags given override it.",
+)
 @click.option("--map", "map_path", type=click.Path(path_type=Path), help="map.json (default: fuse one).")
 @click.option(
     "--detections",
@@ -79,6 +85,7 @@ def _choices(table: str) -> list[str]:
 def run(
     dataset: Path,
     out: Path,
+    config_path: Path | None,
     map_path,
     detections,
     detections_dir,
@@ -104,31 +111,30 @@ def run(
     run.json and node clouds into --out."""
     from pipeline.run import run_pipeline
 
-    config = RunConfig.model_validate(
-        {
-            "method": method,
-            "detections": detections,
-            "heads": heads,
-            "head_noise_deg": head_noise_deg,
-            "seed": seed,
-            "frame_stride": frame_stride,
-            "markers": markers,
-            "detections_dir": str(detections_dir) if detections_dir else None,
-            "detections_variant": detections_variant,
-            "heads_dir": str(heads_dir) if heads_dir else None,
-            "map_path": str(map_path) if map_path else None,
-            "reasoner": {
-                "name": reasoner,
-                "model": model,
-                "base_url": base_url,
-                "api_key_env": api_key_env,
-                "concurrency": concurrency,
-                "max_retries": max_retries,
-                "timeout_s": timeout_s,
-                "prompts_dir": str(prompts_dir) if prompts_dir else None,
-            },
-        }
-    )
+    flags = {
+        "method": method,
+        "detections": detections,
+        "detections_dir": str(detections_dir) if detections_dir else None,
+        "detections_variant": detections_variant,
+        "heads": heads,
+        "heads_dir": str(heads_dir) if heads_dir else None,
+        "head_noise_deg": head_noise_deg,
+        "seed": seed,
+        "map_path": str(map_path) if map_path else None,
+        "frame_stride": frame_stride,
+        "markers": markers,
+    }
+    reasoner_flags = {
+        "name": reasoner,
+        "model": model,
+        "base_url": base_url,
+        "api_key_env": api_key_env,
+        "concurrency": concurrency,
+        "max_retries": max_retries,
+        "timeout_s": timeout_s,
+        "prompts_dir": str(prompts_dir) if prompts_dir else None,
+    }
+    config = build_config(click.get_current_context(), config_path, flags, reasoner_flags)
     result = run_pipeline(dataset, out, config, progress=not quiet)
     info = result.info
     per_frame = sum(info.pipeline_seconds_per_frame) / max(1, len(info.pipeline_seconds_per_frame))
@@ -139,3 +145,31 @@ def run(
         f"{info.calls} calls ({info.cache_hits} cached, {info.failed_calls} failed), "
         f"{per_frame:.3f} s/frame outside the reasoner, {info.wall_s:.1f} s in all -> {result.out}"
     )
+
+
+def build_config(ctx: click.Context, path: Path | None, flags: dict, reasoner_flags: dict) -> RunConfig:
+    """The file's settings (if any), then every flag the user gave on the command line."""
+    from pydantic import ValidationError
+
+    from s3dsg.errors import InputError
+    from s3dsg.io import describe_validation_error, read_config_file
+
+    data = read_config_file(path) if path else {}
+    source = {}
+    for key in (*flags, *reasoner_flags):
+        param = "reasoner" if key == "name" else key  # the reasoner's name is the --reasoner flag
+        source[key] = ctx.get_parameter_source(param) if param in ctx.params else None
+    given = {
+        k: v for k, v in flags.items() if not path or source[k] == click.core.ParameterSource.COMMANDLINE
+    }
+    given_r = {
+        k: v
+        for k, v in reasoner_flags.items()
+        if not path or source[k] == click.core.ParameterSource.COMMANDLINE
+    }
+    try:
+        return RunConfig.model_validate(
+            {**data, **given, "reasoner": {**data.get("reasoner", {}), **given_r}}
+        )
+    except ValidationError as exc:
+        raise InputError(f"{path or 'flags'}: invalid run config: {describe_validation_error(exc)}") from None

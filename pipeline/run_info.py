@@ -53,6 +53,7 @@ class RunInfo(Versioned):
         for p in with_people:
             for k, v in p.seconds.items():
                 stages.setdefault(k, []).append(round(v, 5))
+        stages["context_s"] = [round(o.context_s, 5) for o in outcomes]
         kept = sum(e.kept for e in edges)
         return cls(
             config=config.model_dump(),

@@ -85,6 +85,8 @@ class SceneModel:
             PeopleTracker(),
         )
         model.map_seconds = time.perf_counter() - start
+        import open3d  # noqa: F401 - the people's DBSCAN loads it; once here, not inside the first frame
+
         return model
 
     # -- pass 1 ---------------------------------------------------------------------------

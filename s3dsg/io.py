@@ -6,7 +6,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
@@ -92,3 +92,29 @@ def read_model(path: str | os.PathLike[str], cls: type[M]) -> M:
         return cls.model_validate(data)
     except ValidationError as exc:
         raise InputError(f"{path}: invalid {cls.__name__}: {describe_validation_error(exc)}") from None
+
+
+def read_config_file(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A TOML (.toml) or YAML (.yaml, .yml) file as a dict; errors name the file."""
+    import tomllib
+
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such config file")
+    text = path.read_text(encoding="utf-8")
+    try:
+        if path.suffix == ".toml":
+            data = tomllib.loads(text)
+        elif path.suffix in (".yaml", ".yml"):
+            data = yaml.safe_load(text) or {}
+        else:
+            raise InputError(f"{path}: config must be .toml, .yaml or .yml")
+    except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
+        raise InputError(
+            f"{path}: malformed {path.suffix[1:].upper()}: {' '.join(str(exc).split())}"
+        ) from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: config must be a table of settings, not {type(data).__name__}")
+    return data

@@ -11,11 +11,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from s3dsg.errors import InputError
-from s3dsg.io import describe_validation_error
+from s3dsg.io import describe_validation_error, read_config_file
 
 RoomType = Literal["living_room", "kitchen", "bedroom", "study"]
 
@@ -89,26 +88,6 @@ def _preset_data(name: str) -> dict[str, Any]:
         raise InputError(f"unknown preset '{name}' (choose from {', '.join(preset_names())})")
     text = resources.files("synth").joinpath("presets", f"{name}.toml").read_text(encoding="utf-8")
     return {"preset": name, **tomllib.loads(text)}
-
-
-def read_config_file(path: str | Path) -> dict[str, Any]:
-    """A TOML (.toml) or YAML (.yaml, .yml) file as a dict; errors name the file."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such config file")
-    text = path.read_text(encoding="utf-8")
-    try:
-        if path.suffix == ".toml":
-            data = tomllib.loads(text)
-        elif path.suffix in (".yaml", ".yml"):
-            data = yaml.safe_load(text) or {}
-        else:
-            raise InputError(f"{path}: config must be .toml, .yaml or .yml")
-    except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
-        raise InputError(f"{path}: malformed {path.suffix[1:].upper()}: {exc}") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: config must be a table of settings, not {type(data).__name__}")
-    return data
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:

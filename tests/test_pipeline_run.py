@@ -189,3 +189,20 @@ def test_an_unreachable_server_or_a_missing_key_is_one_line(
         == 2
     )
     assert "S3DSG_TEST_NO_KEY" in capsys.readouterr().err
+
+
+def test_a_config_file_sets_what_flags_do_not(dataset, reason_run, tmp_path, capsys):
+    cfg = tmp_path / "run.toml"
+    cfg.write_text(
+        'method = "reason-wobd"\n[context]\nhfov_deg = 90.0\nrange_m = 5.0\n[consolidation]\ntau = 0.5\n'
+    )
+    map_path = str(reason_run / "map" / "map.json")
+    out = tmp_path / "r"
+    assert cli(["pipeline", "run", str(dataset), "--out", str(out), "--map", map_path, "--config", str(cfg),
+                "--method", "cgh", "--quiet"]) == 0  # fmt: skip
+    config = json.loads((out / "run.json").read_text())["config"]
+    assert config["method"] == "cgh"  # the flag given wins over the file
+    assert config["context"]["hfov_deg"] == 90.0 and config["consolidation"]["tau"] == 0.5
+    cfg.write_text("[context]\nhfov_deg = 500\n")
+    assert cli(["pipeline", "run", str(dataset), "--out", str(out), "--config", str(cfg), "--quiet"]) == 2
+    assert "hfov_deg" in capsys.readouterr().err

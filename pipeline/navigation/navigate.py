@@ -11,10 +11,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from pipeline.navigation.metrics import PathMetrics, path_metrics
 from pipeline.navigation.occupancy import OccupancyConfig, OccupancyGrid
 from pipeline.navigation.planner import PlannedPath, PlannerConfig, plan_path
-from pipeline.navigation.social_cost import SocialCostConfig, SocialCostField, read_config_file
+from pipeline.navigation.social_cost import SocialCostConfig, SocialCostField
 from s3dsg.errors import InputError
 from s3dsg.graph import SocialSceneGraph
-from s3dsg.io import describe_validation_error
+from s3dsg.io import describe_validation_error, read_config_file
 from s3dsg.schema import Versioned
 
 Point2 = tuple[float, float]

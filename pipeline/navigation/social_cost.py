@@ -12,7 +12,6 @@ planner's weight meaningful. (A sum would make the cost count edges, not interac
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from s3dsg.errors import InputError
 from s3dsg.graph import SocialSceneGraph
-from s3dsg.io import describe_validation_error
+from s3dsg.io import describe_validation_error, read_config_file
 from s3dsg.schema import Versioned
 
 
@@ -74,30 +73,6 @@ class SocialCostConfig(Versioned):
         """The effective table: defaults (unless replaced) with `frames` laid over them."""
         base = {} if self.replace_defaults else dict(DEFAULT_FRAME_COSTS)
         return {**base, **self.frames}
-
-
-def read_config_file(path: str | Path) -> dict[str, Any]:
-    """A TOML (.toml) or YAML (.yaml, .yml) file as a dict; errors name the file."""
-    import yaml
-
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such config file")
-    text = path.read_text(encoding="utf-8")
-    try:
-        if path.suffix == ".toml":
-            data = tomllib.loads(text)
-        elif path.suffix in (".yaml", ".yml"):
-            data = yaml.safe_load(text) or {}
-        else:
-            raise InputError(f"{path}: config must be .toml, .yaml or .yml")
-    except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
-        raise InputError(
-            f"{path}: malformed {path.suffix[1:].upper()}: {' '.join(str(exc).split())}"
-        ) from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: config must be a table of settings, not {type(data).__name__}")
-    return data
 
 
 def load_social_cost_config(path: str | Path) -> SocialCostConfig:
