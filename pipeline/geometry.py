@@ -245,3 +245,25 @@ def mask_cloud(
         return points, colors, int(counts.sum())
     keep = largest_cluster(points, eps, min_points, counts if pixel_weighted else None)
     return points[keep], colors[keep], int(counts[keep].sum())
+
+
+class CachedCloud:
+    """For a node or track holding `points` (and `_tree`, `_radius` fields set to None when the
+    points change): its KD-tree and its overlap radius, each built once."""
+
+    points: np.ndarray
+    _tree: object
+    _radius: float | None
+
+    def tree(self):
+        from scipy.spatial import cKDTree
+
+        if self._tree is None:
+            self._tree = cKDTree(self.points)
+        return self._tree
+
+    def radius(self, voxel: float) -> float:
+        """Overlap radius into this cloud: the voxel size, or its point spacing when coarser."""
+        if self._radius is None:
+            self._radius = max(voxel, cloud_spacing(self.tree()))
+        return self._radius

@@ -20,10 +20,10 @@ from pipeline.detections.base import Detection
 from pipeline.geometry import (
     DBSCAN_EPS,
     DBSCAN_MIN_POINTS,
+    CachedCloud,
     aabb,
     auto_stride,
     bounds,
-    cloud_spacing,
     depth_edges,
     mask_cloud,
     overlap_ratio,
@@ -53,26 +53,13 @@ class Person:
 
 
 @dataclass
-class _Track:
+class _Track(CachedCloud):
     id: str
     points: np.ndarray
     colors: np.ndarray
     frames: list[int] = field(default_factory=list)
     _tree: object = None
     _radius: float | None = None
-
-    def tree(self):
-        from scipy.spatial import cKDTree
-
-        if self._tree is None:
-            self._tree = cKDTree(self.points)
-        return self._tree
-
-    def radius(self, voxel: float) -> float:
-        """Overlap radius into the track: the voxel size, or its point spacing when coarser."""
-        if self._radius is None:
-            self._radius = max(voxel, cloud_spacing(self.tree()))
-        return self._radius
 
 
 def footprint_share(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> float:

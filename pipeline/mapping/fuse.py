@@ -26,6 +26,7 @@ import numpy as np
 from pipeline.geometry import (
     DBSCAN_EPS,
     DBSCAN_MIN_POINTS,
+    CachedCloud,
     aabb,
     auto_stride,
     bounds,
@@ -49,7 +50,7 @@ FLUSH_POINTS = 200_000  # a background node re-voxelises its pending points past
 
 
 @dataclass
-class _Node:
+class _Node(CachedCloud):
     class_name: str
     points: np.ndarray
     colors: np.ndarray
@@ -60,19 +61,6 @@ class _Node:
     _bounds: tuple[np.ndarray, np.ndarray] | None = None
     _radius: float | None = None
     pending: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
-
-    def tree(self):
-        from scipy.spatial import cKDTree
-
-        if self._tree is None:
-            self._tree = cKDTree(self.points)
-        return self._tree
-
-    def radius(self, voxel: float) -> float:
-        """Overlap radius into this node: the voxel size, or its point spacing when coarser."""
-        if self._radius is None:
-            self._radius = max(voxel, cloud_spacing(self.tree()))
-        return self._radius
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         if self._bounds is None:
