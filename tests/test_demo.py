@@ -19,3 +19,7 @@ def test_the_demo_script_runs_every_job(tmp_path):
     annotated = json.loads((tmp_path / "annotated_relationships.json").read_text())
     assert annotated["relationships"] and (tmp_path / "agreement.png").is_file()
     assert (tmp_path / "graph.compact.json").is_file()
+    for method in ("reason", "cgh"):
+        report = json.loads((tmp_path / f"run_{method}" / "report" / "report.json").read_text())
+        assert report["scenes"][0]["overall"]["n_gt"] > 0
+    assert (tmp_path / "run_reason" / "navigation" / "navigation.png").is_file()
