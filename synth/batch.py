@@ -39,7 +39,7 @@ def scene_seed(seed: int, index: int) -> int:
 
 def frame_quotas(config: SynthConfig, scenes: int, seed: int, per_frame: int = 3) -> list[list[str]]:
     """For each scene, the frames it is asked for: every frame the rooms allow, in
-    `per_frame + SPARE` scenes (all of them in a smaller batch), rarest frames first.
+    `per_frame + SPARE` scenes (all of them in a smaller batch), the rarest shared out first.
 
     A frame goes to the scenes asked for fewest frames so far, ties broken by the plan's
     own random order, so the asks spread evenly and no scene gets a frame twice."""
@@ -52,13 +52,16 @@ def frame_quotas(config: SynthConfig, scenes: int, seed: int, per_frame: int = 3
     frames = sorted((f for f, n in givers.items() if n), key=lambda f: (givers[f], f))
     rng = np.random.default_rng(np.random.SeedSequence([seed, PLAN_STREAM]))
     tie = rng.permutation(scenes)
-    asked: list[list[str]] = [[] for _ in range(scenes)]
-    for frame in frames:
+    asked: list[list[tuple[int, int, str]]] = [[] for _ in range(scenes)]  # (turn, rarity, frame)
+    for rarity, frame in enumerate(frames):
         order = sorted(range(scenes), key=lambda i: (len(asked[i]), tie[i]))
-        for i in order[: min(scenes, per_frame + SPARE)]:
-            asked[i].append(frame)
+        for turn, i in enumerate(order[: min(scenes, per_frame + SPARE)]):
+            asked[i].append((turn, rarity, frame))
         tie = rng.permutation(scenes)
-    return asked
+    # A scene asks first for the frames it is the first holder of, rarest first, then for its
+    # seconds: where homes fill up before they have every frame asked, each frame still has
+    # a home that put it first.
+    return [[frame for _, _, frame in sorted(mine)] for mine in asked]
 
 
 def plan_batch(config: SynthConfig, scenes: int, seed: int, per_frame: int = 3) -> list[ScenePlan]:

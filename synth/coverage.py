@@ -4,7 +4,8 @@
 with what their frames show, and sums them into one `CoverageStats`: relations per frame
 name, relations per person, the share of remote relations, and (where frames were rendered)
 the share of remote relations whose subject and target never both show in one frame, each
-with at least `MIN_PIXELS` pixels at 640x480 (scaled by image area at other sizes).
+with at least `MIN_PIXELS` pixels at 640x480 (the same share of the image at other sizes,
+`synth.camera_stats.min_pixels`, so both modules call the same pixels "shown").
 `render_visibility` finds what each frame shows from the flat segmentation pass alone.
 """
 
@@ -18,9 +19,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from s3dsg.frames.inventory import BENCHMARK_FRAMES
 from s3dsg.scene import SceneRecord
-
-MIN_PIXELS = 300  # at 640x480: what counts as "visible" for co-visibility
-REFERENCE_PIXELS = 640 * 480
+from synth.camera_stats import PERSON_PIXELS as MIN_PIXELS
+from synth.camera_stats import min_pixels
 
 Visibility = list[frozenset[int]]  # per frame, the instance ids with enough pixels
 
@@ -127,11 +127,6 @@ def covisible(visible: Visibility, a: int, b: int) -> bool:
     return any(a in frame and b in frame for frame in visible)
 
 
-def min_pixels(width: int, height: int) -> int:
-    """`MIN_PIXELS` at 640x480, scaled by image area (at least 1)."""
-    return max(1, round(MIN_PIXELS * width * height / REFERENCE_PIXELS))
-
-
 def visible_ids(instance: np.ndarray, threshold: int) -> frozenset[int]:
     """Instance ids (not 0) with at least `threshold` pixels in one instance mask."""
     counts = np.bincount(instance.ravel(), minlength=1)
@@ -161,7 +156,7 @@ def read_dataset(root: Path) -> tuple[SceneRecord, Visibility | None]:
         return record, None
     trajectory = read_model(root / TRAJECTORY, Trajectory)
     k = trajectory.intrinsics
-    threshold = min_pixels(k.width, k.height)
+    threshold = min_pixels((k.height, k.width))
     paths = [root / FRAME_FILES["instance"].format(frame=p.frame) for p in trajectory.poses]
     if not all(p.is_file() for p in paths):
         return record, None
@@ -184,7 +179,7 @@ def render_visibility(scene, poses: Sequence[np.ndarray], intrinsics) -> Visibil
         scene.record, scene.geometry, scene.textures, intrinsics, semantic_lookup(instances)
     )
     rs = renderer.scene
-    threshold = min_pixels(intrinsics.width, intrinsics.height)
+    threshold = min_pixels((intrinsics.height, intrinsics.width))
     out = []
     for pose in poses:
         rs.scene.set_pose(rs.camera_node, convert_camera_axes(np.asarray(pose), "opencv", "opengl"))
@@ -207,7 +202,6 @@ __all__ = [
     "CoverageTargets",
     "coverage_stats",
     "covisible",
-    "min_pixels",
     "read_dataset",
     "render_visibility",
     "scene_visibility",

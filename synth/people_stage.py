@@ -61,14 +61,17 @@ def populate(
     people_cfg = config.people
     state = _Populating(home, [], [], set())
     obstacles = _obstacles(home_builder.items, structure)
+    _, reach = robot_floor(rooms, openings, home_builder.items, config.home.wall_thickness_m / 2)
 
-    def attempt(options: list, limit: int) -> bool:
+    def attempt(options: list, limit: int, goal: set[str] | None = None) -> bool:
         """Place one draw from `options`, up to `limit` people in all; False (nothing changed)
-        when it does not fit."""
+        when it does not fit. Draws favour scenarios adding frames of `goal` (default: any)
+        that the home lacks."""
         left = limit - len(state.placed)
         options = [(s, r) for s, r in options if s.people <= left] or options
-        # Prefer scenarios that add frames this home does not have yet.
-        weights = np.array([1.0 + 3.0 * len(set(s.frames) - state.covered) for s, _ in options])
+        weights = np.array(
+            [1.0 + 3.0 * len((set(s.frames) - state.covered) & (goal or set(s.frames))) for s, _ in options]
+        )
         scenario, room = options[int(rng.choice(len(options), p=weights / weights.sum()))]
         taken = set(home.taken)
         try:
@@ -78,9 +81,12 @@ def populate(
             people, held = _place_group(
                 scenario.name, plans, home_builder, state.placed, obstacles, config, rng, face_rng
             )
-            # People must not cut the robot's way from room to room.
+            # People must not cut the robot's way from room to room, nor shut off floor it could reach.
             footprints = tuple(_footprint(p.record) for p in [*state.placed, *people])
             check_reachable(rooms, openings, home_builder.items, config.home.wall_thickness_m / 2, footprints)
+            check_no_pocket(
+                reach, rooms, openings, home_builder.items, config.home.wall_thickness_m / 2, footprints
+            )
         except InvalidDraw:
             home.taken = taken
             return False
@@ -94,12 +100,13 @@ def populate(
         for _ in range(REQUIRED_TRIES if options else 0):
             if len(state.placed) >= people_cfg.max or attempt(options, people_cfg.max):
                 break
+    goal = set(people_cfg.required_frames)
     for frame in people_cfg.required_frames:
         options = _options(rooms, lambda s, frame=frame: frame in s.frames)
         for _ in range(REQUIRED_TRIES if options else 0):
             if frame in state.covered or len(state.placed) >= people_cfg.max:
                 break  # some scenarios give a frame only sometimes: draw until it is there
-            attempt(options, people_cfg.max)
+            attempt(options, people_cfg.max, goal)
     every = _options(rooms, lambda s: True)
     for _ in range(MAX_TRIES):
         if wanted - len(state.placed) <= 0:
@@ -108,6 +115,90 @@ def populate(
     if len(state.placed) < people_cfg.min:
         raise InvalidDraw(f"placed {len(state.placed)} people, fewer than people.min = {people_cfg.min}")
     return state.placed, state.held
+
+
+POCKET_M2 = 0.05  # floor (m^2) people may shut off from the robot's way: a few cells at a corner
+
+
+WALL_CLEARANCE_M = 0.22  # the camera path keeps this from walls (synth.trajectory.WALL_CLEARANCE)
+
+
+def robot_floor(rooms, openings, items, wall_half: float, extra: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
+    """(walkable, reachable) grid cells for the robot's centre: furniture and the footprints in
+    `extra` kept `ROBOT_RADIUS` away and walls `WALL_CLEARANCE_M`, as the camera path keeps
+    them (it is finer about walls than `synth.layout.validate.free_space`); reachable: the
+    walkable cells connected to the doors (one room without doors: its largest region)."""
+    from scipy import ndimage
+
+    from synth.layout.validate import CELL, ROBOT_RADIUS
+
+    lo = np.array([min(r.lower[0] for r in rooms), min(r.lower[1] for r in rooms)])
+    hi = np.array([max(r.upper[0] for r in rooms), max(r.upper[1] for r in rooms)])
+    floor = np.zeros(tuple(np.ceil((hi - lo) / CELL).astype(int) + 1), bool)
+    blocked = np.zeros(floor.shape, bool)
+
+    def cells(x0, y0, x1, y1) -> tuple[slice, slice]:
+        i0, j0 = np.floor((np.array([x0, y0]) - lo) / CELL).astype(int)
+        i1, j1 = np.ceil((np.array([x1, y1]) - lo) / CELL).astype(int)
+        return slice(max(i0, 0), max(i1, 0)), slice(max(j0, 0), max(j1, 0))
+
+    def disk(radius: float) -> np.ndarray:
+        r = int(np.ceil(radius / CELL))
+        yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+        return xx**2 + yy**2 <= r**2
+
+    for r in rooms:
+        floor[
+            cells(
+                r.lower[0] + wall_half, r.lower[1] + wall_half, r.upper[0] - wall_half, r.upper[1] - wall_half
+            )
+        ] = True
+    doors = [o for o in openings if o.kind == "door"]
+    for o in doors:
+        w, (x, y) = o.width / 2, o.center[:2]
+        across = (x - w, y - wall_half - CELL, x + w, y + wall_half + CELL)
+        floor[
+            cells(*across)
+            if abs(o.normal[1]) > 0.5
+            else cells(x - wall_half - CELL, y - w, x + wall_half + CELL, y + w)
+        ] = True
+    for fp in [it.footprint for it in items if it.blocks and it.pose[2, 3] < 1.2] + list(extra):
+        blocked[cells(*fp)] = True
+    for leaf in (_leaf_outline(it) for it in items if it.kind == "door"):
+        if leaf is not None:  # an open leaf stands out of the wall: kept away from like a wall
+            floor[cells(*leaf)] = False
+    walkable = ~ndimage.binary_dilation(~floor, structure=disk(WALL_CLEARANCE_M))
+    walkable &= ~ndimage.binary_dilation(blocked, structure=disk(ROBOT_RADIUS))
+    labels, _ = ndimage.label(walkable)
+    keep = set()
+    for o in doors:
+        i, j = np.floor((np.asarray(o.center[:2]) - lo) / CELL).astype(int)
+        keep.add(int(labels[min(i, labels.shape[0] - 1), min(j, labels.shape[1] - 1)]))
+    if not doors and labels.max() > 0:
+        keep = {int(np.argmax(np.bincount(labels.ravel())[1:]) + 1)}
+    return walkable, np.isin(labels, sorted(keep - {0}))
+
+
+def _leaf_outline(door: Item) -> tuple[float, float, float, float] | None:
+    """World (x0, y0, x1, y1) bounds of what of a door stands out of its wall (its open leaf)."""
+    pts = np.concatenate([m.vertices for m in door.geometry.parts])
+    out = pts[np.abs(pts[:, 1]) > door.size[1] / 2 + 0.01]
+    if not len(out):
+        return None
+    world = out[:, :2] @ door.pose[:2, :2].T + door.pose[:2, 3]
+    return (*world.min(0), *world.max(0))
+
+
+def check_no_pocket(reach: np.ndarray, rooms, openings, items, wall_half: float, footprints: tuple) -> None:
+    """Raise `InvalidDraw` when people shut off floor the robot reaches in the empty home: a
+    camera path may stop anywhere on it (a talker in the middle of a narrow bedroom can leave
+    the floor behind them reachable only past them). `reach`: `robot_floor`'s without people."""
+    from synth.layout.validate import CELL
+
+    walkable, now = robot_floor(rooms, openings, items, wall_half, footprints)
+    shut = float((reach & walkable & ~now).sum()) * CELL * CELL
+    if shut > POCKET_M2:
+        raise InvalidDraw(f"people shut off {shut:.2f} m^2 of floor from the robot")
 
 
 REQUIRED_TRIES = 12  # draws of one required scenario or frame before the home goes without it

@@ -501,7 +501,7 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario("resting_on_sofa", ("living_room",), ("SIT", "REST"), 1, resting_on_sofa),
         Scenario("phone_standing", ("living_room", "kitchen", "study"), ("STAND", "USE"), 1, phone_standing),
-        Scenario("greeting", ("living_room", "kitchen"), ("INTERACT", "SEE", "STAND"), 2, greeting),
+        Scenario("greeting", ("living_room", "kitchen", "study"), ("INTERACT", "SEE", "STAND"), 2, greeting),
         Scenario(
             "calling_across", ("living_room",), ("SPEAK", "LISTEN", "SEE", "SIT", "STAND"), 2, calling_across
         ),
@@ -514,7 +514,11 @@ SCENARIOS: dict[str, Scenario] = {
             visiting_in_bed,
         ),
         Scenario(
-            "handing_over", ("living_room", "kitchen", "study"), ("INTERACT", "SEE", "STAND"), 2, handing_over
+            "handing_over",
+            ("living_room", "kitchen", "bedroom", "study"),
+            ("INTERACT", "SEE", "STAND"),
+            2,
+            handing_over,
         ),
         Scenario(
             "talking_across_rooms",
