@@ -85,7 +85,8 @@ def _perceive_and_reason(model: SceneModel, reasoner, config: RunConfig, progres
     perceptions: list[FramePerception] = []
     futures = []
     total = len(model.dataset.frames[:: config.frame_stride])
-    pool = ThreadPoolExecutor(config.reasoner.concurrency, thread_name_prefix="reason")
+    workers = config.reasoner.concurrency if reasoner.waits_on_io else 1
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="reason")
     try:
         with _bar(total, progress, "perception") as tick:
             for fp in model.perceive_frames():

@@ -123,7 +123,8 @@ def visible_entities(head: HeadPose, entities: list[SceneEntity], config: Contex
         u0, u1 = max(0, u.min() - pad), min(w, u.max() + pad + 1)
         v0, v1 = max(0, v.min() - pad), min(h, v.max() + pad + 1)
         sparse = np.full((v1 - v0, u1 - u0), np.inf, dtype=np.float32)
-        np.minimum.at(sparse, (v - v0, u - u0), z)
+        order = np.argsort(-z, kind="stable")  # nearest last, so its depth is the one kept
+        sparse[v[order] - v0, u[order] - u0] = z[order]
         kernel = np.ones((k, k), np.uint8)
         dense = cv2.erode(sparse, kernel)  # min filter: each pixel takes its nearest point's depth
         # close the gaps between neighbouring points' footprints so surfaces read as solid

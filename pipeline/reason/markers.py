@@ -32,14 +32,22 @@ def draw_marks(rgb: np.ndarray, marks: list[tuple[int, np.ndarray]]) -> np.ndarr
     image = np.ascontiguousarray(rgb.copy())
     kernel = np.ones((2 * DILATE_PX + 1, 2 * DILATE_PX + 1), np.uint8)
     scale = max(0.35, image.shape[1] / 1000)
+    h, w = image.shape[:2]
     for mark, mask in marks:
         colour = _PALETTE[(mark - 1) % len(_PALETTE)]
-        m = mask.astype(np.uint8)
+        rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+        if len(rows) == 0:
+            continue
+        # work inside the mask's box grown by the ring's width: masks are small, frames are not
+        r0, r1 = max(0, rows[0] - DILATE_PX), min(h, rows[-1] + DILATE_PX + 1)
+        c0, c1 = max(0, cols[0] - DILATE_PX), min(w, cols[-1] + DILATE_PX + 1)
+        m = mask[r0:r1, c0:c1].astype(np.uint8)
         ring = cv2.dilate(m, kernel) - m
-        image[ring > 0] = colour
+        image[r0:r1, c0:c1][ring > 0] = colour
         # the label sits at the mask pixel farthest from its border, so it lands on the entity
         dist = cv2.distanceTransform(np.pad(m, 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
         y, x = np.unravel_index(int(np.argmax(dist)), dist.shape)
+        y, x = y + r0, x + c0
         text = str(mark)
         (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
         x0, y0 = (

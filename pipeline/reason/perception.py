@@ -119,7 +119,6 @@ def mouth_motion(
         "brow": (y0, y0 + max(1, round(height * BROW_SHARE))),
     }
     residual = {}
-    grey, prev_grey = rgb.mean(axis=2), prev_rgb.mean(axis=2)
     to_prev = np.linalg.inv(prev_pose) @ pose
     for name, (b0, b1) in bands.items():
         vs, us = np.nonzero(mask[b0:b1, x0:x1] & (depth[b0:b1, x0:x1] > 0))
@@ -137,8 +136,9 @@ def mouth_motion(
         inside = (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
         if inside.sum() < 3:
             return None
-        cur = grey[vs[ok][inside], us[ok][inside]]
-        residual[name] = float(np.mean(np.abs(cur - prev_grey[pv[inside], pu[inside]])))
+        cur = rgb[vs[ok][inside], us[ok][inside]].astype(np.float64).mean(axis=1)  # grey levels
+        before = prev_rgb[pv[inside], pu[inside]].astype(np.float64).mean(axis=1)
+        residual[name] = float(np.mean(np.abs(cur - before)))
     # Warping a moving camera's frame leaves resampling and occlusion residue everywhere; where
     # the still brow shows it, the mouth band cannot be read (None), rather than read as speech.
     if residual["brow"] > BROW_MAX:

@@ -57,6 +57,10 @@ class Reasoner(ABC):
     # frame is perceived). A reasoner that reads only prompts and images starts on a frame as
     # soon as that frame is perceived, overlapping the model's latency with our own work.
     uses_context: bool = False
+    # Whether a call waits on something outside this process (a server). Only then do several
+    # frames in flight help; a reasoner computing in-process runs one frame at a time, since
+    # threads would only take turns at the interpreter.
+    waits_on_io: bool = True
 
     @abstractmethod
     def call(self, call: ReasonerCall) -> CallOutcome: ...

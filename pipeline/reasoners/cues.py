@@ -120,6 +120,7 @@ class CuesReasoner(Reasoner):
     name = "cues"
     model = "cues-1"
     uses_context = True
+    waits_on_io = False
 
     def __init__(self, config=None, cache_dir=None) -> None:
         self.config = config
