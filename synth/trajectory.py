@@ -50,6 +50,7 @@ NEAR_CAST_M = 0.8  # how far the near rays are cast
 NEAR_COLUMNS = 32  # columns sampled across the image for the near estimate
 NEAR_LIMIT = 0.3  # share of near columns above which a view is refused (unless all are worse)
 PERSON_PX = 2500.0  # estimated pixels at which a person counts as well in view
+ABSENT_MARGIN = 0.05  # a subject is out of view when its box misses the image grown by this share
 CLUTTER_SHARE = 0.3  # estimated share of the image in furniture and people for a full clutter score
 W_ANY_PERSON, W_PERSON, W_ACTIVITY, W_CLUTTER, W_REMOTE = 3.0, 1.0, 0.5, 1.5, 6.0
 W_NEAR, W_TURN = 8.0, 0.3  # near columns; turning (per radian), so the view does not dither
@@ -314,31 +315,40 @@ class ViewModel:
         self.half_h = math.atan(k.cx / k.fx)
         self.half_v = math.atan(k.cy / k.fy)
         self.columns = np.arctan((np.linspace(0.5, k.width - 0.5, NEAR_COLUMNS) - k.cx) / k.fx)
+        self._last = None
 
-    def pixels(self, position: np.ndarray) -> np.ndarray:
-        """(N, bins) estimated pixels of every entity seen from `position` at every yaw bin."""
-        rel = self.corners[..., :2] - position  # (N, 8, 2)
-        dist = np.linalg.norm(rel, axis=-1)
-        centre = self.corners[..., :2].mean(axis=1) - position
-        bearing = np.arctan2(centre[:, 1], centre[:, 0])
-        offsets = _wrap(np.arctan2(rel[..., 1], rel[..., 0]) - bearing[:, None])
-        lo, hi = bearing + offsets.min(1), bearing + offsets.max(1)
-        # The camera above an entity's footprint (a rug it stands on): all round.
-        inside = _inside_footprint(self.corners, position)
-        lo, hi = np.where(inside, -math.pi, lo), np.where(inside, math.pi, hi)
-        elevation = np.arctan2(self.corners[..., 2] - self.height, np.maximum(dist, 0.05))
-        elevation = np.where(inside[:, None], np.minimum(elevation, -math.pi / 2 + 0.01), elevation)
-        v_lo = np.maximum(elevation.min(1), PITCH - self.half_v)
-        v_hi = np.minimum(elevation.max(1), PITCH + self.half_v)
-        vertical = np.maximum(0.0, v_hi - v_lo)
-        start = _wrap(lo[:, None] - self.bins[None])  # (N, B), relative to each yaw
-        width = (hi - lo)[:, None]
-        horizontal = np.maximum(0.0, np.minimum(start + width, self.half_h) - np.maximum(start, -self.half_h))
+    def _boxes(self, position: np.ndarray):
+        """Image bounds (u0, u1, v0, v1), each (N, bins), of every entity's projected box corners
+        from `position` at every yaw bin, and whether it can show at all (in front, past no wall).
+        The last position's are kept: the frames of a stop share theirs."""
+        key = (float(position[0]), float(position[1]))
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        rel = self.corners - np.array([position[0], position[1], self.height])  # (N, 8, 3)
+        c, s = np.cos(self.bins), np.sin(self.bins)
+        ahead = rel[..., 0, None] * c + rel[..., 1, None] * s  # (N, 8, B) level, along the yaw
+        z = ahead * math.cos(PITCH) + rel[..., 2, None] * math.sin(PITCH)
+        x = rel[..., 0, None] * s - rel[..., 1, None] * c
+        y = ahead * math.sin(PITCH) - rel[..., 2, None] * math.cos(PITCH)
+        k = self.intrinsics
+        depth = np.maximum(z, 0.05)  # corners behind the camera land far off to their side
+        u, v = k.fx * x / depth + k.cx, k.fy * y / depth + k.cy
         sight = self.grid.clear_lines(position, self.probes[:, 0]) | self.grid.clear_lines(
             position, self.probes[:, 1]
         )
+        boxes = (u.min(1), u.max(1), v.min(1), v.max(1), (z > 0.05).any(1) & sight[:, None])
+        self._last = (key, boxes)
+        return boxes
+
+    def pixels(self, position: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """(N, bins) estimated pixels of every entity seen from `position` at every yaw bin: its
+        projected box clipped to the image (grown by `margin` of its size on every side)."""
+        u0, u1, v0, v1, shows = self._boxes(position)
         k = self.intrinsics
-        return horizontal * vertical[:, None] * k.fx * k.fy * sight[:, None]
+        mu, mv = margin * k.width, margin * k.height
+        width = np.clip(np.minimum(u1, k.width + mu) - np.maximum(u0, -mu), 0.0, None)
+        height = np.clip(np.minimum(v1, k.height + mv) - np.maximum(v0, -mv), 0.0, None)
+        return width * height * shows
 
     def near_share(self, position: np.ndarray) -> np.ndarray:
         """(bins,) share of image columns meeting a solid footprint nearer than NEAR_M."""
@@ -360,11 +370,6 @@ class ViewModel:
 
 def _wrap(a):
     return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
-
-
-def _inside_footprint(corners: np.ndarray, position: np.ndarray) -> np.ndarray:
-    xy = corners[..., :2]
-    return np.all((xy.min(1) - 0.05 <= position) & (position <= xy.max(1) + 0.05), axis=1)
 
 
 # --- the route -----------------------------------------------------------------------------
@@ -492,7 +497,7 @@ def _stops(view: ViewModel, spot: np.ndarray, room: str, remote) -> list[Leg]:
     legs = [Leg(WATCH_S, [spot], watch)]
     for target, subjects in remote:
         phase = Phase("remote", room, target, subjects)
-        shown = _remote_score(view, view.pixels(spot), phase)
+        shown = _remote_score(view, spot, view.pixels(spot), phase)
         if shown.max() <= 0:
             continue  # from here it never shows without its subject
         to = float(view.bins[int(np.argmax(shown))])
@@ -549,11 +554,12 @@ def _along(points: list[np.ndarray], distance: float) -> np.ndarray:
 # --- where it looks ------------------------------------------------------------------------
 
 
-def _remote_score(view: ViewModel, pixels: np.ndarray, phase: Phase) -> np.ndarray:
+def _remote_score(view: ViewModel, position: np.ndarray, pixels: np.ndarray, phase: Phase) -> np.ndarray:
     """(bins,) 1 where the phase's target is well in view and none of its subjects at all."""
-    shown = np.minimum(1.0, pixels[view.index[phase.target]] / PERSON_PX) >= 0.6
+    shown = pixels[view.index[phase.target]] >= 0.6 * PERSON_PX
+    beyond = view.pixels(position, margin=ABSENT_MARGIN)
     for s in phase.subjects:
-        shown &= pixels[view.index[s]] <= 0.0
+        shown &= beyond[view.index[s]] <= 0.0
     return shown.astype(float)
 
 
@@ -570,7 +576,7 @@ def _frame_scores(view: ViewModel, position: np.ndarray, phase: Phase) -> np.nda
     if activity:
         score += W_ACTIVITY * np.minimum(1.0, px[sorted(set(activity))] / PERSON_PX).max(0)
     if phase.kind == "remote":
-        score += W_REMOTE * _remote_score(view, px, phase)
+        score += W_REMOTE * _remote_score(view, position, px, phase)
     near = view.near_share(position)
     score -= W_NEAR * np.maximum(0.0, near - 0.1)
     score[near > NEAR_LIMIT] -= 100.0  # refused, unless every yaw is
