@@ -167,8 +167,10 @@ def robot_floor(rooms, openings, items, wall_half: float, extra: tuple = ()) -> 
     for leaf in (_leaf_outline(it) for it in items if it.kind == "door"):
         if leaf is not None:  # an open leaf stands out of the wall: kept away from like a wall
             floor[cells(*leaf)] = False
-    walkable = ~ndimage.binary_dilation(~floor, structure=disk(WALL_CLEARANCE_M))
-    walkable &= ~ndimage.binary_dilation(blocked, structure=disk(ROBOT_RADIUS))
+    # One cell more than the camera path keeps: its grid is laid out differently, and a gap
+    # it cannot pass must not look passable here.
+    walkable = ~ndimage.binary_dilation(~floor, structure=disk(WALL_CLEARANCE_M + CELL))
+    walkable &= ~ndimage.binary_dilation(blocked, structure=disk(ROBOT_RADIUS + CELL))
     labels, _ = ndimage.label(walkable)
     keep = set()
     for o in doors:

@@ -15,6 +15,7 @@ from synth.compose import compose_layout, stage_generators
 from synth.config import load_config
 
 SUPPORT_FRAMES = {"SIT", "STAND", "LIE"}
+LOOKED_AT = {"SEE", "READ", "USE", "COOK"}
 NOT_FURNITURE = {"rug", "door", "window"}
 
 
@@ -191,9 +192,12 @@ def test_relations_follow_the_scenario(record: SceneRecord) -> None:
         distance = float(np.linalg.norm(point - head))
         if rel.kind == "remote":
             assert distance > 1.5, rel
-            gaze = np.asarray(humans[rel.subject].state.gaze_direction)
-            angle = math.degrees(math.acos(np.clip(np.dot(gaze, (point - head) / distance), -1, 1)))
-            assert angle < 65, (rel, angle)  # a remote target is in the person's field of view
+            # A remote target looked at is in the person's field of view (one only heard, such
+            # as a caller from the next room the cook listens to, need not be).
+            if rel.frame in LOOKED_AT or humans[rel.subject].gaze_target == rel.object:
+                gaze = np.asarray(humans[rel.subject].state.gaze_direction)
+                angle = math.degrees(math.acos(np.clip(np.dot(gaze, (point - head) / distance), -1, 1)))
+                assert angle < 65, (rel, angle)
 
 
 def test_speaker_faces_move_and_listeners_do_not(record: SceneRecord) -> None:
@@ -228,6 +232,7 @@ def test_bodies_do_not_pass_into_furniture_or_each_other(tiny: Path, record: Sce
     from scipy.spatial import cKDTree
 
     from synth.people.place import penetration_depth, prepare_obstacle
+    from synth.people_stage import SUPPORT_ALLOWANCE
     from synth.usd import read_stage
 
     _, geometry = read_stage(tiny / "scene.usda")
@@ -240,7 +245,8 @@ def test_bodies_do_not_pass_into_furniture_or_each_other(tiny: Path, record: Sce
             pose = np.asarray(obj.pose)
             obstacles = [prepare_obstacle(m.transformed(pose)) for m in geometry.get(obj.id, [])]
             depth = max((penetration_depth(bodies[person.id], [ob]) for ob in obstacles), default=0.0)
-            allowance = 0.03 if obj.id == person.support else 0.0  # a cushion gives a little
+            # A cushion gives a little, a mattress with its bedding more.
+            allowance = SUPPORT_ALLOWANCE[person.state.posture] if obj.id == person.support else 0.0
             assert depth <= 0.02 + allowance, (person.id, obj.id, depth)
     # Bodies keep apart: seated neighbours and talkers are well over 3 cm from each other.
     ids = sorted(bodies)

@@ -158,16 +158,11 @@ def tv_in_bed(home: Home, room: Room, rng) -> list[PersonPlan]:
 
 def reading_in_armchair(home: Home, room: Room, rng) -> list[PersonPlan]:
     chair, pos, facing = _pick(home, room, "armchair", "seat", rng)
+    relations = [("READ", "@held", "reading")]
+    relations += [("REST", chair.entity_id, "relaxing in")] if rng.uniform() < 0.5 else []
     return [
         _sitting(
-            chair,
-            pos,
-            facing,
-            "sitting_reading",
-            "reading a book",
-            [("READ", "@held", "reading")],
-            gaze="@held",
-            held="book",
+            chair, pos, facing, "sitting_reading", "reading a book", relations, gaze="@held", held="book"
         )
     ]
 
@@ -208,7 +203,7 @@ def desk_work(home: Home, room: Room, rng) -> list[PersonPlan]:
             facing,
             "sitting_laptop",
             "working on the laptop",
-            [("USE", laptop.entity_id, "typing on")],
+            [("USE", laptop.entity_id, "typing on"), ("SEE", laptop.entity_id, "looking at the screen of")],
             gaze=laptop.entity_id,
         )
     ]
@@ -216,7 +211,7 @@ def desk_work(home: Home, room: Room, rng) -> list[PersonPlan]:
 
 def phone_in_bed(home: Home, room: Room, rng) -> list[PersonPlan]:
     bed, pos, facing = _pick(home, room, "bed", "lie", rng)
-    relations = [("USE", "@held", "using")]
+    relations = [("USE", "@held", "using"), ("REST", bed.entity_id, "resting in")]
     return [
         _lying(
             bed, pos, facing, "lying_phone", "using the phone in bed", relations, gaze="@held", held="phone"
@@ -482,7 +477,9 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario("tv_on_sofa", ("living_room",), ("SIT", "SEE", "REST"), 2, tv_on_sofa),
         Scenario("tv_in_bed", ("bedroom",), ("LIE", "SEE", "REST"), 1, tv_in_bed),
-        Scenario("reading_in_armchair", ("living_room", "study"), ("SIT", "READ"), 1, reading_in_armchair),
+        Scenario(
+            "reading_in_armchair", ("living_room", "study"), ("SIT", "READ", "REST"), 1, reading_in_armchair
+        ),
         Scenario(
             "cooking_and_waiting",
             ("kitchen",),
@@ -490,8 +487,8 @@ SCENARIOS: dict[str, Scenario] = {
             2,
             cooking_and_waiting,
         ),
-        Scenario("desk_work", ("study",), ("SIT", "USE"), 1, desk_work),
-        Scenario("phone_in_bed", ("bedroom",), ("LIE", "USE"), 1, phone_in_bed),
+        Scenario("desk_work", ("study",), ("SIT", "USE", "SEE"), 1, desk_work),
+        Scenario("phone_in_bed", ("bedroom",), ("LIE", "USE", "REST"), 1, phone_in_bed),
         Scenario(
             "looking_out_of_window",
             ("living_room", "bedroom", "study", "kitchen"),
