@@ -21,12 +21,25 @@ from synth.queries import (
     make_queries,
 )
 
-SCENES = (("tiny", 1), ("small", 3), ("small", 5))  # reading + window, talking + cooking, TV + calling
+# Reading, talking + cooking, TV + calling: the scenarios asked for by name (people.required_scenarios)
+# so that the scenes keep them whatever else scenario drawing changes.
+SCENES = (
+    ("tiny", 1, ["reading_in_armchair"]),
+    ("small", 3, ["conversation", "cooking_and_waiting"]),
+    ("small", 5, ["tv_on_sofa", "calling_across"]),
+)
 
 
 @pytest.fixture(scope="module")
 def records() -> list[SceneRecord]:
-    return [compose(load_config(preset), seed).record for preset, seed in SCENES]
+    from synth.config import SynthConfig
+
+    out = []
+    for preset, seed, scenarios in SCENES:
+        data = load_config(preset).model_dump()
+        data["people"]["required_scenarios"] = scenarios
+        out.append(compose(SynthConfig.model_validate(data), seed).record)
+    return out
 
 
 # --- an independent reading of the rules ------------------------------------------------------
