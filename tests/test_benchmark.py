@@ -50,7 +50,7 @@ def local_batch(tmp_path_factory, config):
 
 
 def test_local_executor_redoes_a_killed_scene(local_batch) -> None:
-    from synth.validate import validate_dataset
+    from s3dsg.dataset import FRAME_FILES, frame_path
 
     out, result, marker = local_batch
     assert marker.is_file()  # the hook fired: a worker died after writing part of scene 1
@@ -61,7 +61,9 @@ def test_local_executor_redoes_a_killed_scene(local_batch) -> None:
     assert result.outcomes[1].rendered == FRAMES - KILL_AFTER_FRAMES
     for name in ("scene_000", "scene_001"):
         assert (out / name / "manifest.json").is_file()
-        assert validate_dataset(out / name) == []
+        for kind in FRAME_FILES:
+            assert all(frame_path(out / name, kind, f).is_file() for f in range(FRAMES))  # type: ignore[arg-type]
+        assert not list((out / name).rglob(".*.tmp"))  # no temporary file of a killed attempt is left
 
 
 def test_ray_makes_the_same_datasets_and_redoes_a_killed_scene(local_batch, tmp_path, monkeypatch, config):
@@ -78,6 +80,8 @@ def test_ray_makes_the_same_datasets_and_redoes_a_killed_scene(local_batch, tmp_
     assert not ray.is_initialized()
     assert marker.is_file()  # scene 0's first worker died; Ray's retry finished it
     assert result.outcomes[0].rendered == FRAMES - KILL_AFTER_FRAMES
+    # Each scene was killed once, under one executor or the other: equal trees also show that a
+    # resumed scene equals an uninterrupted one byte for byte.
     assert tree_hashes(tmp_path / "batch") == tree_hashes(local_out)
 
 

@@ -5,14 +5,38 @@ and torch's threads do not survive a fork. A worker that dies (killed, out of me
 the whole pool, and CPython ends the pool's other workers too; the unfinished scenes then go
 to a fresh pool, where `generate` resumes each from the frames already written, up to
 `retries` times.
+
+Like Ray, which starts its workers with `OMP_NUM_THREADS` set to a task's CPUs, the pool's
+processes start with one OpenMP/BLAS thread each (unless the caller set the variable): with
+`workers` scenes on as many cores, torch's and the BLAS's default of a thread per core
+oversubscribes them (measured: a benchmark scene 27% slower, see docs/synth.md).
 """
 
 from __future__ import annotations
 
+import os
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from s3dsg.errors import InputError
 from synth.executors.base import OnDone, SceneJob, run_scene
+
+THREADS_PER_WORKER = 1
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def worker_threads(threads: int) -> Iterator[None]:
+    """Thread-count variables for processes started inside, where the caller has not set them."""
+    added = [name for name in THREAD_VARIABLES if name not in os.environ]
+    for name in added:
+        os.environ[name] = str(threads)
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
 
 
 class LocalExecutor:
@@ -41,8 +65,9 @@ class LocalExecutor:
             start = time.perf_counter()
             broken = False
             with ProcessPoolExecutor(min(self.workers, len(todo)), mp_context=context) as pool:
+                with worker_threads(THREADS_PER_WORKER):  # spawned on submit: they inherit the variables
+                    futures = {pool.submit(run_scene, job): job for job in todo.values()}
                 timings["pool_start_s"] += time.perf_counter() - start
-                futures = {pool.submit(run_scene, job): job for job in todo.values()}
                 for future in as_completed(futures):
                     try:
                         outcome = future.result()
