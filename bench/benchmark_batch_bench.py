@@ -50,7 +50,7 @@ def main() -> None:
         start = time.perf_counter()
         try:
             result = run_benchmark(config, args.scenes, args.seed, out, executor=name, workers=args.workers,
-                                   report=lambda o, *_, got=outcomes: got.append(o))  # fmt: skip
+                                   report=lambda o, *_, got=outcomes, ex=name: _log(ex, o, got))  # fmt: skip
             timings, failed = result.timings, ""
         except InputError as exc:  # failed scenes: the same ones with either executor, so still comparable
             timings, failed = {}, str(exc)
@@ -81,6 +81,13 @@ def main() -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         text = json.dumps({"meta": meta, "figures": figures}, indent=2) + "\n"
         args.json.write_text(text, encoding="utf-8")
+
+
+def _log(executor: str, outcome, outcomes: list) -> None:
+    """Keep the outcome and print it, so an interrupted long run still tells what it did."""
+    outcomes.append(outcome)
+    what = outcome.error.splitlines()[0] if outcome.error else f"{outcome.rendered} frames"
+    print(f"  {executor} {outcome.name}: {outcome.seconds:.1f} s in its worker, {what}", flush=True)
 
 
 def _noop(job) -> int:

@@ -9,7 +9,7 @@ to a fresh pool, where `generate` resumes each from the frames already written, 
 Like Ray, which starts its workers with `OMP_NUM_THREADS` set to a task's CPUs, the pool's
 processes start with one OpenMP/BLAS thread each (unless the caller set the variable): with
 `workers` scenes on as many cores, torch's and the BLAS's default of a thread per core
-oversubscribes them (measured: a benchmark scene 27% slower, see docs/synth.md).
+oversubscribes them (timings in docs/synth.md).
 """
 
 from __future__ import annotations
