@@ -7,9 +7,9 @@ to a fresh pool, where `generate` resumes each from the frames already written, 
 `retries` times.
 
 Like Ray, which starts its workers with `OMP_NUM_THREADS` set to a task's CPUs, the pool's
-processes start with one OpenMP/BLAS thread each (unless the caller set the variable): with
-`workers` scenes on as many cores, torch's and the BLAS's default of a thread per core
-oversubscribes them (timings in docs/synth.md).
+processes start with one OpenMP/BLAS thread each (unless the caller set the variable), so
+`workers` scenes do not each start a thread per core and both executors run a scene under
+the same thread settings (timings in docs/synth.md).
 """
 
 from __future__ import annotations
