@@ -39,8 +39,8 @@ def fixture_scene(tmp_path_factory) -> AnnotationScene:
 
 @pytest.fixture(scope="module")
 def tiny_scene(tmp_path_factory) -> AnnotationScene:
-    """A composed tiny home (seed 6: people talking, so people are targets too); scene files only."""
-    record = compose(load_config("tiny"), 6).record
+    """A composed tiny home (seed 7: people talking, so people are targets too); scene files only."""
+    record = compose(load_config("tiny"), 7).record
     root = tmp_path_factory.mktemp("tiny")
     write_model(root / "scene.json", record)
     write_model(root / "relationships.json", record.relationships_file())

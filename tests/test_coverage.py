@@ -194,8 +194,11 @@ def test_a_planned_batch_of_composed_homes_covers_its_frames() -> None:
     stats = coverage_stats(records)
     allowed = {f for p in plans for f in p.config.people.required_frames}
     assert allowed == set(BENCHMARK_FRAMES)
-    # Three homes of at most five people, two of them talking through a door: every frame.
+    # Three small homes of at most five people, two of them talking through a door: every
+    # frame, nearly all of them twice (the same homes unplanned lack INTERACT and have five
+    # frames once; the 8-home benchmark batch's figures are bench/coverage_bench.py's).
     assert all(stats.frames[f] >= 1 for f in BENCHMARK_FRAMES), stats.frames
+    assert sum(stats.frames[f] >= 2 for f in BENCHMARK_FRAMES) >= 10, stats.frames
     assert stats.relations_per_person >= 2.5 and stats.remote_share >= 0.2, stats
     for record in records:
         assert [h.scenario for h in record.humans].count("talking_across_rooms") == 2

@@ -15,7 +15,7 @@ from s3dsg.dataset import FRAME_FILES, DatasetManifest, InstanceTable, SemanticC
 from s3dsg.errors import InputError
 from s3dsg.io import read_model
 
-SEED = 2  # the tiny home of seed 2 has a conversation, so a speaker's face moves
+SEED = 8  # the tiny home of seed 8 has someone chatting with the cook, so a speaker's face moves
 FRAMES = 24
 
 
@@ -257,7 +257,7 @@ def test_resume_gives_the_uninterrupted_bytes(dataset, tmp_path, config, cached_
 def test_other_seed_or_config_is_refused(dataset, config):
     from synth.generate import generate
 
-    with pytest.raises(InputError, match="seed 2"):
+    with pytest.raises(InputError, match=f"seed {SEED}"):
         generate(config, SEED + 1, dataset, formats=[], progress=False)
     other = config.model_copy(update={"camera": config.camera.model_copy(update={"frames": FRAMES + 1})})
     with pytest.raises(InputError, match="different config"):

@@ -167,21 +167,18 @@ def reading_in_armchair(home: Home, room: Room, rng) -> list[PersonPlan]:
     ]
 
 
-def cooking_and_waiting(home: Home, room: Room, rng) -> list[PersonPlan]:
-    """Someone cooks at the stove; someone waits at the dining table watching them."""
+def cooking(home: Home, room: Room, rng) -> list[PersonPlan]:
+    """Someone cooks at the stove, looking at the pan."""
     stove, spot, facing = _pick(home, room, "stove", "stand", rng)
     pans = [it for it in home.items if it.parent == stove.entity_id]
     target = pans[0] if pans else stove
-    cook = _standing(
-        home,
-        room,
-        spot,
-        facing,
-        "cooking",
-        "cooking",
-        [("COOK", target.entity_id, "cooking with"), ("USE", stove.entity_id, "using")],
-        gaze=target.entity_id,
-    )
+    cooks = [("COOK", target.entity_id, "cooking with"), ("USE", stove.entity_id, "using")]
+    return [_standing(home, room, spot, facing, "cooking", "cooking", cooks, gaze=target.entity_id)]
+
+
+def cooking_and_waiting(home: Home, room: Room, rng) -> list[PersonPlan]:
+    """Someone cooks at the stove; someone waits at the dining table watching them."""
+    (cook,) = cooking(home, room, rng)
     chair, pos, chair_facing = _pick(home, room, "chair", "seat", rng)
     if rng.uniform() < 0.5:  # just watching
         return [cook, _sitting(chair, pos, chair_facing, "sitting", "waiting for food", [WATCH], gaze="@0")]
@@ -487,6 +484,7 @@ SCENARIOS: dict[str, Scenario] = {
             2,
             cooking_and_waiting,
         ),
+        Scenario("cooking", ("kitchen",), ("COOK", "USE", "STAND"), 1, cooking),
         Scenario("desk_work", ("study",), ("SIT", "USE", "SEE"), 1, desk_work),
         Scenario("phone_in_bed", ("bedroom",), ("LIE", "USE", "REST"), 1, phone_in_bed),
         Scenario(
