@@ -59,7 +59,7 @@ def populate(
     home = Home(rooms, home_builder.items, structure.floors, openings=list(openings))
     wanted = choose_count(config, rng)
     people_cfg = config.people
-    state = _Populating(home, [], [], set())
+    state = _Populating([], [], set())
     obstacles = _obstacles(home_builder.items, structure)
     _, reach = robot_floor(rooms, openings, home_builder.items, config.home.wall_thickness_m / 2)
 
@@ -208,7 +208,6 @@ REQUIRED_TRIES = 12  # draws of one required scenario or frame before the home g
 
 @dataclass
 class _Populating:
-    home: Home
     placed: list[PlacedPerson]
     held: list[Item]
     covered: set[str]  # frames the placed people have
