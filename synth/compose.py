@@ -95,7 +95,7 @@ def compose_layout(
                 furnish_room(home, room, [*doors, *windows], half, rngs["furniture"])
             fit_openings(home, [*doors, *windows], config.home.wall_thickness_m, rngs["furniture"])
             check_no_overlaps(home.items)
-            check_reachable(rooms, doors, home.items, half)
+            check_reachable_turning_doors(rooms, doors, home, half)
         except InvalidDraw:
             continue
         break
@@ -124,6 +124,30 @@ def fit_openings(home: HomeBuilder, openings, thickness: float, rng) -> None:
         x, y, z = o.center[0], o.center[1], o.center[2] - o.height / 2
         item = home.add(o.kind, built, x, y, z, yaw_toward(o.normal), o.rooms[0], blocks=False)
         item.entity_id = o.id  # the opening's own id
+
+
+def check_reachable_turning_doors(rooms, doors, home: HomeBuilder, half: float) -> None:
+    """`check_reachable` with the doors' open leaves, each door turned the way that leaves the
+    robot more floor: its frame is symmetric, so turned about, its leaf swings from the other
+    jamb into the other room (one leaf may otherwise shut a room's far side off)."""
+    from scipy import ndimage
+
+    from synth.layout.validate import CELL, free_space
+
+    def floor_reached() -> int:
+        walkable, lo = free_space(rooms, doors, home.items, half)
+        labels, _ = ndimage.label(walkable)
+        at = [np.floor((np.asarray(o.center[:2]) - lo) / CELL).astype(int) for o in doors]
+        wanted = {int(labels[i, j]) for i, j in at if 0 <= i < labels.shape[0] and 0 <= j < labels.shape[1]}
+        return int(np.isin(labels, sorted(wanted - {0})).sum())
+
+    turn = np.diag([-1.0, -1.0, 1.0, 1.0])
+    for item in (it for it in home.items if it.kind == "door"):
+        before = floor_reached()
+        item.pose = item.pose @ turn
+        if floor_reached() <= before:
+            item.pose = item.pose @ turn  # back: turning it gained nothing
+    check_reachable(rooms, doors, home.items, half)
 
 
 @dataclass

@@ -112,6 +112,7 @@ class Grid:
         self.walkable, self.walls, self.lo = walkable, walls, lo
         self.solid = walls  # set by `of`: walls, leaves and every footprint
         self.clearance = np.zeros(walls.shape)  # metres from each cell to the nearest solid one
+        self.reachable = walkable  # set by `of`: walkable and connected to the doors
 
     @classmethod
     def of(cls, record: SceneRecord) -> Grid:
@@ -154,7 +155,26 @@ class Grid:
         g.walkable = floor & ~near_things & ~near_walls
         g.solid = solid | walls | ~floor
         g.clearance = ndimage.distance_transform_edt(~g.solid) * CELL
+        g.reachable = g.connected_to_doors(record)
         return g
+
+    def connected_to_doors(self, record: SceneRecord) -> np.ndarray:
+        """The walkable cells connected to a doorway (a home without doors: its largest region),
+        where viewpoints may lie: floor that furniture, people or a leaf shut off is left out."""
+        labels, count = ndimage.label(self.walkable, structure=np.ones((3, 3), bool))
+        if count == 0:
+            return self.walkable
+        wanted = set()
+        for o in record.openings:
+            if o.kind != "door":
+                continue
+            window = self.box_cells(
+                o.center[0] - 0.6, o.center[1] - 0.6, o.center[0] + 0.6, o.center[1] + 0.6
+            )
+            wanted |= set(np.unique(labels[window]).tolist()) - {0}
+        if not wanted:
+            wanted = {int(np.argmax(np.bincount(labels.reshape(-1))[1:])) + 1}
+        return np.isin(labels, sorted(wanted))
 
     def box_cells(self, x0: float, y0: float, x1: float, y1: float) -> tuple[slice, slice]:
         i0, j0 = np.floor((np.array([x0, y0]) - self.lo) / CELL).astype(int)
@@ -403,7 +423,7 @@ def _viewpoint(record: SceneRecord, grid: Grid, view: ViewModel, room, rng) -> n
     people = _people_in(record, room)
     heads = np.array([np.asarray(h.state.head_position)[:2] for h in people]).reshape(-1, 2)
     box = grid.box_cells(*room.lower, *room.upper)
-    cells = np.argwhere(grid.walkable[box])
+    cells = np.argwhere(grid.reachable[box])
     offset = np.array([box[0].start, box[1].start])
     if len(cells) == 0:
         raise InvalidDraw(f"{room.id} has no walkable floor for the robot")

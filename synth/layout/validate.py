@@ -60,6 +60,9 @@ def free_space(
     for it in items:
         if it.blocks and it.pose[2, 3] < 1.2:  # wall-hung things above head height do not block
             free[cells(*it.footprint)] = False
+        elif it.kind == "door":
+            for leaf in door_leaf_boxes(it.pose, it.size[0]):  # its leaf stands open in the room
+                free[cells(*leaf)] = False
     for fp in extra:  # e.g. people's footprints
         free[cells(*fp)] = False
     radius = int(np.ceil(ROBOT_RADIUS / CELL))
@@ -67,6 +70,19 @@ def free_space(
     disk = xx**2 + yy**2 <= radius**2
     walkable = ~ndimage.binary_dilation(~free, structure=disk)
     return walkable, lo
+
+
+def door_leaf_boxes(pose: np.ndarray, width: float) -> list[tuple[float, float, float, float]]:
+    """World (x0, y0, x1, y1) bounds of a door's open leaf and levers, for a door of `width`
+    posed at `pose` (synth.assets.procedural.structure.open_leaf_outlines)."""
+    from synth.assets.procedural.structure import open_leaf_outlines
+
+    pose = np.asarray(pose, float)
+    boxes = []
+    for outline in open_leaf_outlines(float(width)):
+        world = outline @ pose[:2, :2].T + pose[:2, 3]
+        boxes.append((*world.min(0), *world.max(0)))
+    return boxes
 
 
 def check_reachable(
