@@ -292,10 +292,15 @@ def test_contiguous_chunks():
 
 def test_render_an_edited_stage(dataset, tmp_path, config):
     """`scene_path` renders a USD stage (here the dataset's own, unedited): same views, still faces."""
+    from s3dsg.scene import SceneRecord
     from synth.generate import generate
+    from synth.render.encode import read_png16
 
     result = generate(config, SEED, tmp_path, formats=[], progress=False, scene_path=dataset / "scene.usda")
     assert result.complete and result.rendered == FRAMES
+    record = read_model(dataset / "scene.json", SceneRecord)
+    speakers = [h.instance_id for h in record.humans if h.speaking]  # their jaws moved in the dataset
     for frame in (0, FRAMES // 2):
-        np.testing.assert_allclose(_depth(tmp_path, frame), _depth(dataset, frame), atol=1e-3)
+        still = ~np.isin(read_png16(frame_path(dataset, "instance", frame)), speakers)
+        np.testing.assert_allclose(_depth(tmp_path, frame)[still], _depth(dataset, frame)[still], atol=1e-3)
     assert (tmp_path / "textures").is_dir() and (tmp_path / "manifest.json").is_file()
