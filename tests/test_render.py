@@ -143,11 +143,14 @@ def test_instance_colours_round_trip():
 @pytest.fixture(scope="module")
 def talking_scene():
     from synth.compose import compose
-    from synth.config import load_config
+    from synth.config import SynthConfig, load_config
 
-    composed = compose(load_config("tiny"), 2)
+    # the scene asks for a conversation by name, so scenario drawing elsewhere cannot take it away
+    data = load_config("tiny").model_dump()
+    data["people"]["required_scenarios"] = ["conversation"]
+    composed = compose(SynthConfig.model_validate(data), 2)
     speakers = [h for h in composed.record.humans if h.speaking]
-    assert speakers, "tiny seed 2 has a conversation"
+    assert speakers, "the scene has a conversation"
     return composed
 
 
