@@ -52,6 +52,7 @@ class SceneOutcome(BaseModel):
     rendered: int = Field(default=0, description="frames rendered by this attempt")
     seconds: float = Field(default=0.0, description="wall time inside the worker")
     pid: int = 0
+    timings: dict[str, float] = Field(default_factory=dict, description="generate's own, by phase")
     error: str | None = None
     error_kind: str | None = Field(default=None, description="'input' for bad input, else 'bug'")
 
@@ -75,7 +76,7 @@ def run_scene(job: SceneJob) -> SceneOutcome:
         remove_stale_temps(job.out)
         _die_if_told(job)
         result = generate(job.config, job.seed, job.out, job.formats, workers=1, progress=False)
-        outcome.rendered = result.rendered
+        outcome.rendered, outcome.timings = result.rendered, result.timings
     except InputError as exc:
         outcome.error, outcome.error_kind = str(exc), "input"
     except Exception as exc:
