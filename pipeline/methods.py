@@ -153,9 +153,12 @@ def _solve_remote(
     if not remote:
         return []
     cues = {c.node: c for c in person_cues(model, fp)}
-    from pipeline.reasoners.cues import speaking
-
-    talking = {c.node for c in cues.values() if speaking(c)}
+    # who speaks, as this frame's behaviour descriptions say (call 1, or w/o BD's single call)
+    talking = {
+        c.node
+        for c in cues.values()
+        if "speaking" in getattr(descriptions.get(c.mark), "social_attributes", ())
+    }
     glossary = model.glossary
     out = []
     seen_cache: dict[str, list] = {}

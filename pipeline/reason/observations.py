@@ -62,4 +62,4 @@ class SolveContext:
     phrase: str
     visible: tuple[Visible, ...]
     centres: dict[str, np.ndarray] = field(default_factory=dict)
-    speaking: frozenset[str] = frozenset()  # people whose faces move in this frame
+    speaking: frozenset[str] = frozenset()  # people the frame's behaviour descriptions call speaking

@@ -242,7 +242,10 @@ class CuesReasoner(Reasoner):
         if best is None:
             return SolverChoice(target=None, phrase=None, reason="nothing visible near the gaze ray")
         if best.is_person:
-            phrase = _person_phrase(ctx.person, best.entity in ctx.speaking, True)
+            if ctx.person.node in ctx.speaking:
+                phrase = "talking to"
+            else:
+                phrase = "listening to" if best.entity in ctx.speaking else "looking at"
         else:
             phrase = object_phrase(best.class_name)
         reason = f"{best.class_name} {best.bearing_deg:.0f} deg off the gaze, SOI {best.visibility:.2f}"
