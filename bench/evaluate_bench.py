@@ -1,4 +1,4 @@
-"""Time `evaluate_scene` on a dataset: `python -m pipeline.evaluation.bench_eval DATASET [--scale K]`.
+"""Time `evaluate_scene` on a dataset: `.venv/bin/python bench/evaluate_bench.py DATASET [--scale K]`.
 
 Builds a run folder whose nodes are the dataset's entity clouds, jittered by 1 cm and
 subsampled by half (a stand-in for a reconstructed map: every node matches its entity), with
