@@ -81,12 +81,12 @@ class RunViewer:
         if self.view.overlay is None:
             return
         with self._lock:
-            self.overlay_on = on
             for h in self.overlay_handles:
                 h.visible = on
             for h in self.edge_handles:
                 h.visible = not on
             self.overlay_text.visible = on
+            self.overlay_on = on  # last: a reader that sees the flag sees the layers it names
 
     def stop(self) -> None:
         self.server.stop()
