@@ -18,8 +18,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from pipeline.config import RunConfig
 from pipeline.dataset import RobotDataset
 from pipeline.reason.consolidate import Consolidator, Observation
@@ -202,7 +200,3 @@ def frame_context(model: SceneModel, fp: FramePerception, pairs=()) -> FrameCont
 
 def solve_context(model: SceneModel, cue: PersonCue, phrase: str, visible, speaking) -> SolveContext:
     return SolveContext(cue, phrase, tuple(visible), model.centres, frozenset(speaking))
-
-
-def np_round(values, decimals: int = 3) -> list[float]:
-    return [round(float(v), decimals) for v in np.asarray(values).ravel()]
