@@ -375,4 +375,9 @@ def view_command(run: Path, gt: Path | None, navigation: Path | None, host: str,
     except KeyboardInterrupt:
         pass  # Ctrl-C is how one leaves
     finally:
-        viewer.stop()
+        # stop on a helper thread, bounded: leaving must not wait on a client that never closes
+        import threading
+
+        stopping = threading.Thread(target=viewer.stop, daemon=True)
+        stopping.start()
+        stopping.join(timeout=5.0)

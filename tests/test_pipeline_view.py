@@ -348,24 +348,32 @@ def test_cli_prints_the_url_it_bound_and_stops_on_ctrl_c(hand) -> None:
     port = free_port()
     code = f"import sys; from s3dsg.cli import run; sys.exit(run(['pipeline', 'view', {str(run)!r}, "
     code += f"'--gt', {str(gt)!r}, '--port', '{port}']))"
+    # one pipe, drained to the end on its own thread: a child writing to a full pipe nobody reads
+    # blocks, and would look like a server that does not stop
     proc = subprocess.Popen(
-        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
-    watchdog = threading.Timer(30, proc.kill)  # reading stdout has no timeout of its own
-    watchdog.start()
-    try:
-        lines = []
+    lines: list[str] = []
+    serving = threading.Event()
+
+    def drain() -> None:
         for line in proc.stdout:
             lines.append(line)
             if line.startswith("serving"):
-                break
-        assert lines and lines[-1].strip() == f"serving {run} at http://127.0.0.1:{port} (Ctrl-C to stop)", (
-            lines
-        )
+                serving.set()
+
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    watchdog = threading.Timer(60, proc.kill)
+    watchdog.start()
+    try:
+        assert serving.wait(50), lines
+        line = next(x for x in lines if x.startswith("serving"))
+        assert line.strip() == f"serving {run} at http://127.0.0.1:{port} (Ctrl-C to stop)", lines
         with socket.create_connection(("127.0.0.1", port), timeout=5):
             pass
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=20) == 0
+        assert proc.wait(timeout=30) == 0, lines
     finally:
         watchdog.cancel()
         if proc.poll() is None:
