@@ -228,12 +228,7 @@ def read_clouds(run: Run) -> tuple[Cloud | None, Cloud | None]:
     """All node clouds as one (ceilings apart), evenly strided to at most MAX_POINTS."""
     shown: list[Cloud] = []
     hidden: list[Cloud] = []
-    for node in run.graph.nodes():
-        if node.point_cloud is None:
-            continue
-        path = run.root / node.point_cloud
-        if not path.is_file():
-            raise InputError(f"{run.root}: node {node.id}'s cloud {node.point_cloud} is missing")
+    for node, path in run.cloud_paths():
         (hidden if node.semantic_class in HIDDEN_CLOUD else shown).append(node_cloud(node.id, read_ply(path)))
     return _joined(shown), _joined(hidden)
 

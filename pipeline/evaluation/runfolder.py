@@ -63,17 +63,21 @@ class Run:
             out[key] = str(value) if value not in (None, "") else ("-" if key == "model" else "unknown")
         return out
 
-    def node_keys(self, voxel: float = DEFAULT_VOXEL) -> dict[str, np.ndarray]:
-        """Voxel sets of every node with a cloud (a node without one matches nothing)."""
-        out = {}
+    def cloud_paths(self) -> list[tuple[object, Path]]:
+        """(node, PLY path) of every node with a cloud; InputError naming a missing file."""
+        out = []
         for node in self.graph.nodes():
             if node.point_cloud is None:
                 continue
             path = self.root / node.point_cloud
             if not path.is_file():
                 raise InputError(f"{self.root}: node {node.id}'s cloud {node.point_cloud} is missing")
-            out[node.id] = cloud_keys(path, voxel)
+            out.append((node, path))
         return out
+
+    def node_keys(self, voxel: float = DEFAULT_VOXEL) -> dict[str, np.ndarray]:
+        """Voxel sets of every node with a cloud (a node without one matches nothing)."""
+        return {node.id: cloud_keys(path, voxel) for node, path in self.cloud_paths()}
 
 
 def load_run(root: str | Path) -> Run:
