@@ -7,14 +7,16 @@ Where the robot goes and where it looks are planned apart:
    `WALL_CLEARANCE` from walls and open door leaves. At each viewpoint the robot stops for a
    few phases: watching the room's people, turning to each remote target (the TV, the other
    talker) so that it shows in frames without its subject, and back. Travel runs at `SPEED`.
-2. **Timeline**: the route's time is spread evenly over the requested frames.
+2. **Timeline**: the route's time is spread evenly over the requested frames (on a redraw,
+   fewer of them while walking: see `_timeline`).
 3. **Gaze**: the yaw of every frame is chosen jointly by dynamic programming over yaw bins
    (Viterbi), each step turning at most `TURN_RATE`; a frame's score rewards people and
    activity targets in view (an estimate from their boxes, past no wall), the phase's remote
    target without its subject, and furniture over bare walls, and penalises views whose
    columns meet a surface nearer than `NEAR_M` (rays cast on the grid).
 
-A draw where someone is seen in too few frames is redrawn (validate, then resample). The
+A draw where someone is seen in too few frames is redrawn (validate, then resample), the
+redraws' gaze drawn to whoever was seen too rarely. The
 planner reads the scene record: it is part of the generator, not of the pipeline.
 """
 
@@ -54,12 +56,18 @@ ABSENT_MARGIN = 0.05  # a subject is out of view when its box misses the image g
 CLUTTER_SHARE = 0.3  # estimated share of the image in furniture and people for a full clutter score
 W_ANY_PERSON, W_PERSON, W_ACTIVITY, W_CLUTTER, W_REMOTE = 3.0, 1.0, 0.5, 1.5, 6.0
 W_NEAR, W_TURN = 8.0, 0.3  # near columns; turning (per radian), so the view does not dither
+# Watching a room: its own people outweigh anyone seen through a door, or the robot can stand
+# in a kitchen looking back at the living room it came from (seen on a benchmark home).
+W_WATCH = 10.0
+W_FOCUS = 10.0  # a person a draw showed too rarely, on the draws after it
 
 # Stops at each viewpoint (seconds).
 WATCH_S = 7.0  # watching the room's people on arrival
 WATCH_END_S = 4.0  # and again before leaving
+WATCH_GROUP_S = 3.0  # watching each group in turn where one view cannot hold a room's people
 REMOTE_HOLD_S = 2.0  # holding a remote target in view without its subject
 MAX_REMOTE = 3  # remote targets turned to per room
+TRAVEL_SHRINK = 0.5  # each redraw gives the walks this share of the frames the last one did
 
 
 def plan_trajectory(record: SceneRecord, config, rng: np.random.Generator) -> Trajectory:
@@ -68,24 +76,30 @@ def plan_trajectory(record: SceneRecord, config, rng: np.random.Generator) -> Tr
     intrinsics = CameraIntrinsics.from_fov(cam.width, cam.height, cam.hfov_deg)
     grid = Grid.of(record)
     view = ViewModel(record, grid, intrinsics, cam.robot_height_m)
-    best, failure = None, InvalidDraw("no route")
+    needed = frames_needed(cam.frames, len(record.humans))
+    best, failure, focus, travel_share = None, InvalidDraw("no route"), (), 1.0
     for _ in range(20):
         try:
             route = _route(record, grid, view, rng)
         except InvalidDraw as exc:
             failure = exc
             continue
-        times, positions, phases = _timeline(route, cam.frames)
-        yaws = _gaze(view, positions, phases, times)
+        times, positions, phases = _timeline(route, cam.frames, travel_share)
+        yaws = _gaze(view, positions, phases, times, focus)
         poses = [
             camera_pose(np.array([x, y, cam.robot_height_m]), yaw, PITCH)
             for (x, y), yaw in zip(positions, yaws, strict=True)
         ]
-        seen = _fewest_frames_seen(record, grid, poses, intrinsics)
+        counts = frames_seen(record, grid, poses, intrinsics)
+        seen = min(counts.values(), default=len(poses))
         if best is None or seen > best[0]:
             best = (seen, times, poses)
-        if seen >= frames_needed(cam.frames, len(record.humans)):
+        if seen >= needed:
             break
+        # Resample with the gaze drawn to whoever this draw showed too rarely, and fewer of
+        # the frames spent walking (a short sequence then spends them at the stops).
+        focus = tuple(sorted({*focus, *(pid for pid, n in counts.items() if n < needed)}))
+        travel_share *= TRAVEL_SHRINK
     if best is None:
         raise failure
     seen, times, poses = best
@@ -175,6 +189,11 @@ class Grid:
         if not wanted:
             wanted = {int(np.argmax(np.bincount(labels.reshape(-1))[1:])) + 1}
         return np.isin(labels, sorted(wanted))
+
+    def region_of(self, point) -> np.ndarray:
+        """The walkable cells connected to `point` (8-connected), as a boolean grid."""
+        labels, _ = ndimage.label(self.walkable, structure=np.ones((3, 3), bool))
+        return labels == labels[self.cell(point)]
 
     def box_cells(self, x0: float, y0: float, x1: float, y1: float) -> tuple[slice, slice]:
         i0, j0 = np.floor((np.array([x0, y0]) - self.lo) / CELL).astype(int)
@@ -403,7 +422,7 @@ class Phase:
     kind: str  # "move", "watch" or "remote"
     room: str
     target: str | None = None
-    subjects: tuple[str, ...] = ()
+    subjects: tuple[str, ...] = ()  # watch: the room's people; remote: the target's subjects
 
 
 @dataclass
@@ -417,13 +436,16 @@ def _people_in(record: SceneRecord, room) -> list:
     return [h for h in record.humans if room.contains_xy(*h.center[:2])]
 
 
-def _viewpoint(record: SceneRecord, grid: Grid, view: ViewModel, room, rng) -> np.ndarray:
+def _viewpoint(
+    record: SceneRecord, grid: Grid, view: ViewModel, room, rng, region: np.ndarray | None = None
+) -> np.ndarray:
     """A walkable spot in `room` 1.3-4 m from its people, seeing them all past no wall and in one
-    view where it can, with room around it."""
+    view where it can, with room around it; inside `region` (cells) where given."""
     people = _people_in(record, room)
     heads = np.array([np.asarray(h.state.head_position)[:2] for h in people]).reshape(-1, 2)
     box = grid.box_cells(*room.lower, *room.upper)
-    cells = np.argwhere(grid.reachable[box])
+    allowed = grid.reachable if region is None else grid.reachable & region
+    cells = np.argwhere(allowed[box])
     offset = np.array([box[0].start, box[1].start])
     if len(cells) == 0:
         raise InvalidDraw(f"{room.id} has no walkable floor for the robot")
@@ -496,27 +518,40 @@ def _route(record: SceneRecord, grid: Grid, view: ViewModel, rng) -> list[Leg]:
     rooms = [r for r in _rooms_in_door_order(record, start_room) if r in occupied] or [start_room]
     remote = _remote_groups(record, rooms)
     legs: list[Leg] = []
-    here = None
+    here, region = None, None
     for room in rooms:
-        spot = _viewpoint(record, grid, view, room, rng)
+        spot = _viewpoint(record, grid, view, room, rng, region)
+        if region is None:  # later stops must be walkable from the first one
+            region = grid.region_of(spot)
+        watched = tuple(h.id for h in _people_in(record, room))
         if here is not None:
             route = _smooth(grid, grid.path(here, spot))
             length = float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(route)))
             legs.append(Leg(length / SPEED, route, Phase("move", room.id)))
-        legs.extend(_stops(view, spot, room.id, remote.get(room.id, [])))
+        legs.extend(_stops(view, spot, Phase("watch", room.id, subjects=watched), remote.get(room.id, [])))
         here = spot
     return legs
 
 
-def _stops(view: ViewModel, spot: np.ndarray, room: str, remote) -> list[Leg]:
-    """Watch, turn to each remote target that can be framed without its subjects, watch again;
-    each stop long enough for the turn to it."""
-    watch = Phase("watch", room)
+def _stops(view: ViewModel, spot: np.ndarray, watch: Phase, remote) -> list[Leg]:
+    """Watch the room's people (group by group where one view cannot hold them all), turn to
+    each remote target that can be framed without its subjects, watch again; each stop long
+    enough for the turn to it."""
+    groups = _view_groups(view, spot, watch.subjects)
     scores = _frame_scores(view, spot, watch)
     yaw = float(view.bins[int(np.argmax(scores))])
-    legs = [Leg(WATCH_S, [spot], watch)]
+    if len(groups) == 1:
+        legs = [Leg(WATCH_S, [spot], watch)]
+    else:  # the watch shared out over the groups, each at least WATCH_GROUP_S
+        legs = []
+        for i, members in enumerate(groups):
+            phase = Phase("watch", watch.room, subjects=members)
+            to = float(view.bins[int(np.argmax(_frame_scores(view, spot, phase)))])
+            hold = max(WATCH_GROUP_S, WATCH_S * len(members) / len(watch.subjects))
+            legs.append(Leg((abs(float(_wrap(to - yaw))) / TURN_RATE if i else 0.0) + hold, [spot], phase))
+            yaw = to
     for target, subjects in remote:
-        phase = Phase("remote", room, target, subjects)
+        phase = Phase("remote", watch.room, target, subjects)
         shown = _remote_score(view, spot, view.pixels(spot), phase)
         if shown.max() <= 0:
             continue  # from here it never shows without its subject
@@ -533,6 +568,30 @@ def _stops(view: ViewModel, spot: np.ndarray, room: str, remote) -> list[Leg]:
     return legs
 
 
+def _view_groups(view: ViewModel, spot: np.ndarray, people: tuple[str, ...]) -> list[tuple[str, ...]]:
+    """`people` split by bearing from `spot` into groups that each fit one view (with a margin),
+    largest first: one group where a single view holds them all."""
+    if len(people) < 2:
+        return [people]
+    heads = view.probes[[view.index[p] for p in people], 1]
+    bearings = np.arctan2(heads[:, 1] - spot[1], heads[:, 0] - spot[0])
+    order = np.argsort(bearings)
+    ranked, angles = [people[i] for i in order], bearings[order]
+    # Start the sweep after the widest gap, so no group straddles it.
+    gaps = np.diff(np.append(angles, angles[0] + 2 * math.pi))
+    first = (int(np.argmax(gaps)) + 1) % len(angles)
+    ranked, angles = ranked[first:] + ranked[:first], np.unwrap(np.roll(angles, -first))
+    width = 2 * view.half_h - math.radians(10)
+    groups, start = [[ranked[0]]], angles[0]
+    for pid, angle in zip(ranked[1:], angles[1:], strict=True):
+        if angle - start <= width:
+            groups[-1].append(pid)
+        else:
+            groups.append([pid])
+            start = angle
+    return sorted((tuple(g) for g in groups), key=lambda g: -len(g))
+
+
 def _smooth(grid: Grid, points: list[np.ndarray]) -> list[np.ndarray]:
     """Pull the grid path taut: keep only the points needed for straight, walkable segments."""
     if len(points) <= 2:
@@ -547,19 +606,30 @@ def _smooth(grid: Grid, points: list[np.ndarray]) -> list[np.ndarray]:
     return kept
 
 
-def _timeline(legs: list[Leg], frames: int) -> tuple[np.ndarray, list[np.ndarray], list[Phase]]:
-    """Frame times spread evenly over the legs, with each frame's position and phase."""
-    ends = np.cumsum([leg.duration for leg in legs])
+def _timeline(
+    legs: list[Leg], frames: int, travel_share: float = 1.0
+) -> tuple[np.ndarray, list[np.ndarray], list[Phase]]:
+    """Frame times (seconds) spread evenly over the legs, with each frame's position and phase.
+
+    `travel_share` below 1 gives the walks that share of the frames their time would get, so
+    a sequence too short for every stop spends its frames at the stops (the frame rate then
+    drops while walking; the timestamps stay true)."""
+    weights = [1.0 if leg.phase.kind != "move" else travel_share for leg in legs]
+    spans = np.array([leg.duration * w for leg, w in zip(legs, weights, strict=True)])
+    ends = np.cumsum(spans)
+    starts = np.cumsum([0.0, *(leg.duration for leg in legs)])  # true start time of each leg
     total = float(ends[-1]) if len(ends) and ends[-1] > 0 else 1.0
-    times = np.linspace(0.0, total, frames) if frames > 1 else np.zeros(1)
-    positions, phases = [], []
-    for t in times:
+    samples = np.linspace(0.0, total, frames) if frames > 1 else np.zeros(1)
+    times, positions, phases = [], [], []
+    for t in samples:
         k = min(int(np.searchsorted(ends, t, side="right")), len(legs) - 1)
         leg = legs[k]
-        into = float(t - (ends[k] - leg.duration))
+        share = float(t - (ends[k] - spans[k])) / spans[k] if spans[k] > 0 else 0.0
+        into = min(max(share, 0.0), 1.0) * leg.duration
+        times.append(float(starts[k]) + into)
         positions.append(_along(leg.points, into * SPEED) if leg.phase.kind == "move" else leg.points[0])
         phases.append(leg.phase)
-    return times, positions, phases
+    return np.array(times), positions, phases
 
 
 def _along(points: list[np.ndarray], distance: float) -> np.ndarray:
@@ -583,18 +653,30 @@ def _remote_score(view: ViewModel, position: np.ndarray, pixels: np.ndarray, pha
     return shown.astype(float)
 
 
-def _frame_scores(view: ViewModel, position: np.ndarray, phase: Phase) -> np.ndarray:
-    """(bins,) how good each yaw is for this frame."""
+def whole_of(px: np.ndarray) -> np.ndarray:
+    """(N, bins) how much of each entity is in view at each yaw, against its best yaw."""
+    return px / np.maximum(px.max(1, keepdims=True), 1.0)
+
+
+def _frame_scores(
+    view: ViewModel, position: np.ndarray, phase: Phase, focus: tuple[str, ...] = ()
+) -> np.ndarray:
+    """(bins,) how good each yaw is for this frame; the people in `focus` count extra."""
     px = view.pixels(position)
     people = px[view.is_person]
     shown = np.minimum(1.0, people / PERSON_PX)
-    whole = people / np.maximum(people.max(1, keepdims=True), 1.0)  # how much of each is in view
+    whole = whole_of(people)
     k = view.intrinsics
     clutter = np.minimum(1.0, px.sum(0) / (CLUTTER_SHARE * k.width * k.height))
     score = W_ANY_PERSON * shown.max(0, initial=0.0) + W_PERSON * (shown * whole).sum(0) + W_CLUTTER * clutter
     activity = [view.index[r.object] for r in view.record.relationships if r.object in view.index]
     if activity:
         score += W_ACTIVITY * np.minimum(1.0, px[sorted(set(activity))] / PERSON_PX).max(0)
+    if phase.kind == "watch" and phase.subjects:
+        mine = [view.index[s] for s in phase.subjects]
+        score += W_WATCH * (np.minimum(1.0, px[mine] / PERSON_PX) * whole_of(px[mine])).mean(0)
+    if focus:
+        score += W_FOCUS * np.minimum(1.0, px[[view.index[s] for s in focus]] / PERSON_PX).sum(0)
     if phase.kind == "remote":
         score += W_REMOTE * _remote_score(view, position, px, phase)
     near = view.near_share(position)
@@ -603,20 +685,27 @@ def _frame_scores(view: ViewModel, position: np.ndarray, phase: Phase) -> np.nda
     return score
 
 
-def _gaze(view: ViewModel, positions: list[np.ndarray], phases: list[Phase], times: np.ndarray) -> np.ndarray:
+def _gaze(
+    view: ViewModel,
+    positions: list[np.ndarray],
+    phases: list[Phase],
+    times: np.ndarray,
+    focus: tuple[str, ...] = (),
+) -> np.ndarray:
     """The yaw of every frame: the best-scoring sequence that turns at most TURN_RATE."""
-    scores = np.array([_frame_scores(view, p, ph) for p, ph in zip(positions, phases, strict=True)])
-    dt = float(times[1] - times[0]) if len(times) > 1 else 1.0
-    reach = math.floor(TURN_RATE * dt / YAW_BIN + 1e-9)
+    scores = np.array([_frame_scores(view, p, ph, focus) for p, ph in zip(positions, phases, strict=True)])
     bins = len(view.bins)
-    reach = min(reach, bins // 2)
+    # Bins each step may turn: frames need not be evenly spaced in time (`_timeline`).
+    reaches = np.minimum(np.floor(TURN_RATE * np.diff(times) / YAW_BIN + 1e-9).astype(int), bins // 2)
+    reach = int(reaches.max(initial=0))
     offsets = np.arange(-reach, reach + 1)
     turn_cost = W_TURN * np.abs(offsets) * YAW_BIN
     value = scores[0].copy()
     back = np.zeros(scores.shape, int)
     columns = np.arange(bins)
     for f in range(1, len(scores)):
-        candidates = np.stack([np.roll(value, -d) for d in offsets]) - turn_cost[:, None]
+        too_far = np.where(np.abs(offsets) > reaches[f - 1], np.inf, 0.0)
+        candidates = np.stack([np.roll(value, -d) for d in offsets]) - (turn_cost + too_far)[:, None]
         pick = np.argmax(candidates, axis=0)
         back[f] = (columns + offsets[pick]) % bins
         value = candidates[pick, columns] + scores[f]
@@ -659,10 +748,9 @@ def frames_needed(frames: int, people: int) -> int:
     return max(1, min(MIN_FRAMES_SEEN, frames // (people + 1)))
 
 
-def _fewest_frames_seen(record: SceneRecord, grid: Grid, poses, intrinsics: CameraIntrinsics) -> int:
-    """The number of frames the least-seen person appears in."""
-    counts = [
-        sum(sees(grid, pose, intrinsics, np.asarray(person.center)) for pose in poses)
+def frames_seen(record: SceneRecord, grid: Grid, poses, intrinsics: CameraIntrinsics) -> dict[str, int]:
+    """The number of frames each person appears in, by id."""
+    return {
+        person.id: sum(sees(grid, pose, intrinsics, np.asarray(person.center)) for pose in poses)
         for person in record.humans
-    ]
-    return min(counts, default=len(poses))
+    }

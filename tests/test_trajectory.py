@@ -8,7 +8,18 @@ import pytest
 from s3dsg.scene import SceneRecord
 from synth.compose import compose
 from synth.config import load_config
-from synth.trajectory import MIN_FRAMES_SEEN, SPEED, TURN_RATE, Grid, camera_pose, plan_trajectory, sees
+from synth.trajectory import (
+    MIN_FRAMES_SEEN,
+    SPEED,
+    TURN_RATE,
+    Grid,
+    ViewModel,
+    camera_pose,
+    frames_needed,
+    frames_seen,
+    plan_trajectory,
+    sees,
+)
 
 
 @pytest.fixture(scope="module")
@@ -47,11 +58,11 @@ def test_path_is_at_robot_height_clear_and_smooth(scene) -> None:
             corners = obj.box.corners()[:, :2]
             d = np.maximum(0.0, np.maximum(corners.min(0) - p, p - corners.max(0)))
             assert np.linalg.norm(d) > 0.2, (obj.id, p)
-    dt = traj.poses[1].timestamp - traj.poses[0].timestamp
+    dt = np.diff([p.timestamp for p in traj.poses])  # even here; a redraw may space them unevenly
     steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
-    assert steps.max() <= SPEED * dt * 1.01 + 1e-6 and steps.max() < 0.4
+    assert (steps <= SPEED * dt * 1.01 + 1e-6).all() and steps.max() < 0.4
     yaws = np.unwrap(np.arctan2(poses[:, 1, 2], poses[:, 0, 2]))
-    assert np.abs(np.diff(yaws)).max() <= TURN_RATE * dt * 1.01 + 1e-6
+    assert (np.abs(np.diff(yaws)) <= TURN_RATE * dt * 1.01 + 1e-6).all()
 
 
 def test_everyone_is_seen_in_several_frames(scene) -> None:
@@ -68,3 +79,44 @@ def test_same_rng_same_path(scene) -> None:
     a = plan_trajectory(record, config, np.random.default_rng(4))
     b = plan_trajectory(record, config, np.random.default_rng(4))
     assert a.model_dump_json() == b.model_dump_json()
+
+
+@pytest.fixture(scope="module")
+def split_room() -> tuple[SceneRecord, object]:
+    """Scene 6 of the small preset's batch seed 0: the bedroom holds one person at one end and
+    two at the other, which no single view holds. The planner used to watch the pair only and
+    fail at 10 and at 60 frames."""
+    from synth.batch import plan_batch
+
+    plan = plan_batch(load_config("small"), 8, 0)[6]
+    return compose(plan.config, plan.seed).record, plan.config
+
+
+def test_a_room_one_view_cannot_hold_is_watched_group_by_group(split_room) -> None:
+    from synth.trajectory import _route
+
+    record, config = split_room
+    grid = Grid.of(record)
+    k = plan_trajectory(record, config, np.random.default_rng(0)).intrinsics
+    view = ViewModel(record, grid, k, config.camera.robot_height_m)
+    legs = _route(record, grid, view, np.random.default_rng(0))
+    bedroom = [
+        leg.phase.subjects for leg in legs if leg.phase.room == "bedroom_0" and leg.phase.kind == "watch"
+    ]
+    everyone = {h.id for h in record.humans if record.rooms[2].contains_xy(*h.center[:2])}
+    assert record.rooms[2].id == "bedroom_0" and len(everyone) == 3
+    groups = [set(g) for g in bedroom if set(g) != everyone]
+    assert len(groups) == 2 and set().union(*groups) == everyone and sorted(map(len, groups)) == [1, 2]
+
+
+@pytest.mark.parametrize("frames", [10, 60])
+def test_short_sequences_still_see_everyone(split_room, frames: int) -> None:
+    from synth.benchmark import with_frames
+
+    record, config = split_room
+    config = with_frames(config, frames)
+    traj = plan_trajectory(record, config, np.random.default_rng(2))
+    counts = frames_seen(record, Grid.of(record), traj.matrices(), traj.intrinsics)
+    assert min(counts.values()) >= frames_needed(frames, len(record.humans)), counts
+    times = [p.timestamp for p in traj.poses]
+    assert times == sorted(times)  # spaced unevenly at most, never out of order
