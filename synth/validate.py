@@ -50,6 +50,7 @@ REPROJECTION_LIMIT_M = 0.02  # median |depth difference| between neighbours, ove
 DEPTH_PAIRS = 6  # neighbouring frame pairs reprojected
 REPROJECTION_SAMPLES = 20000  # pixels sampled per pair (a regular grid)
 MIN_SHARED = 0.05  # a pair sharing fewer sampled pixels than this fraction sees nothing in common
+OCCLUDED_M = 0.05  # a point this far behind the surface the other frame sees there is hidden
 
 MODELS: dict[str, type[BaseModel]] = {
     MANIFEST: DatasetManifest,
@@ -554,11 +555,24 @@ def _check_masks(frame: int, images: dict[str, np.ndarray], tables: _Tables, res
 def reprojection_error(
     depth_a: np.ndarray, depth_b: np.ndarray, pose_a: np.ndarray, pose_b: np.ndarray, k: CameraIntrinsics
 ) -> tuple[float, int, int]:
-    """(median |depth_b - reprojected depth_a| in m, pixels seen in both, pixels sampled).
+    """(median depth disagreement in m, pixels compared, pixels sampled), the worse of the two
+    directions a->b and b->a (`one_way_error`)."""
+    forward = one_way_error(depth_a, depth_b, pose_a, pose_b, k)
+    backward = one_way_error(depth_b, depth_a, pose_b, pose_a, k)
+    return max(forward, backward)
+
+
+def one_way_error(
+    depth_a: np.ndarray, depth_b: np.ndarray, pose_a: np.ndarray, pose_b: np.ndarray, k: CameraIntrinsics
+) -> tuple[float, int, int]:
+    """(median disagreement in m, pixels compared, pixels sampled) of frame a's depth moved into b.
 
     A regular grid of frame a's pixels is lifted with its depth, moved into frame b's camera
-    and compared with frame b's depth at the nearest pixel.
-    """
+    and compared with the range of frame b's depth around the pixel it lands on (3x3, so that
+    a coarse image's steep surfaces and edges are not read as errors). A point that lands
+    behind what b sees is occluded there and not compared: frames far apart (a short sequence
+    crossing a home) hide much of each other. A wrong pose or depth still shows, in this
+    direction or the other, as surfaces one frame sees through."""
     h, w = depth_a.shape
     step = max(1, int(np.sqrt(h * w / REPROJECTION_SAMPLES)))
     v, u = np.mgrid[0:h:step, 0:w:step]
@@ -572,11 +586,25 @@ def reprojection_error(
         ub = np.rint(k.fx * in_b[0] / zb + k.cx)
         vb = np.rint(k.fy * in_b[1] / zb + k.cy)
     inside = (zb > 1e-6) & (ub >= 0) & (ub < w) & (vb >= 0) & (vb < h)
-    measured = depth_b[vb[inside].astype(int), ub[inside].astype(int)]
-    seen = measured > 0
-    if not seen.any():
+    rows, cols, predicted = vb[inside].astype(int), ub[inside].astype(int), zb[inside]
+    window = _depth_windows(depth_b.astype(np.float64), rows, cols)  # (n, 9), 0 where unseen
+    seen = window > 0
+    lowest = np.where(seen, window, np.inf).min(1)
+    highest = np.where(seen, window, -np.inf).max(1)
+    compared = seen.any(1) & (predicted <= highest + OCCLUDED_M)
+    if not compared.any():
         return 0.0, 0, int(valid.sum())
-    return float(np.median(np.abs(measured[seen] - zb[inside][seen]))), int(seen.sum()), int(valid.sum())
+    gap = np.maximum(lowest - predicted, 0.0) + np.maximum(predicted - highest, 0.0)
+    return float(np.median(gap[compared])), int(compared.sum()), int(valid.sum())
+
+
+def _depth_windows(depth: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """(n, 9) depths of the 3x3 neighbourhood of each (row, col), clipped at the image edge."""
+    h, w = depth.shape
+    offsets = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)])
+    r = np.clip(rows[:, None] + offsets[:, 0], 0, h - 1)
+    c = np.clip(cols[:, None] + offsets[:, 1], 0, w - 1)
+    return depth[r, c]
 
 
 T = TypeVar("T")

@@ -85,6 +85,46 @@ def test_clean_neighbours_reproject_within_millimetres(root: Path) -> None:
         assert error < 0.005 and shared > 0.5 * sampled
 
 
+def _wall_views(width: int = 96, height: int = 72):
+    """Two cameras 0.5 m apart looking at a wall 3 m ahead (OpenCV axes), and their depths."""
+    from s3dsg.camera import CameraIntrinsics
+
+    k = CameraIntrinsics.from_fov(width, height, 70.0)
+    pose_a, pose_b = np.eye(4), np.eye(4)
+    pose_b[0, 3] = 0.5
+    return k, pose_a, pose_b, np.full((height, width), 3.0, np.float32)
+
+
+def _depth_with_panel(k, camera_x: float) -> np.ndarray:
+    """Depth from a camera at (camera_x, 0, 0) looking along +z: a wall at z = 4 and a panel at
+    z = 1 over world x in [0.3, 1.3] (all rows)."""
+    x_n = (np.arange(k.width) + 0.5 - k.cx) / k.fx
+    behind_panel = (camera_x + x_n >= 0.3) & (camera_x + x_n <= 1.3)  # the ray at z = 1
+    column = np.where(behind_panel, 1.0, 4.0).astype(np.float32)
+    return np.repeat(column[None], k.height, axis=0)
+
+
+def test_occlusion_between_far_apart_frames_is_not_a_pose_error() -> None:
+    # The robot steps 1 m sideways past a panel: the panel then hides most of the wall the
+    # first frame saw, as between far-apart frames of a short sequence. Both depths are
+    # right, so the check must pass (the nearest-pixel median of one direction read 3 m).
+    k, pose_a, _, _ = _wall_views()
+    pose_b = np.eye(4)
+    pose_b[0, 3] = 1.0
+    depth_a, depth_b = _depth_with_panel(k, 0.0), _depth_with_panel(k, 1.0)
+    error, shared, sampled = reprojection_error(depth_a, depth_b, pose_a, pose_b, k)
+    assert error < 0.005 and shared >= 0.05 * sampled
+
+
+def test_a_wrong_pose_shows_in_either_direction() -> None:
+    k, pose_a, pose_b, wall = _wall_views()
+    for dz in (0.15, -0.15):  # b recorded 15 cm off along its view, toward or away from the wall
+        wrong = pose_b.copy()
+        wrong[2, 3] = dz
+        error, _, _ = reprojection_error(wall, wall, pose_a, wrong, k)
+        assert error > 0.1
+
+
 def test_exr_and_millimetres_disagree(root: Path) -> None:
     mm = read_image(frame_path(root, "depth_mm", 1))
     mm[10:20, 10:20] += 5
