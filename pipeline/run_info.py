@@ -33,7 +33,7 @@ class RunInfo(Versioned):
     map_nodes: int
     edges_kept: int
     edges_pruned: int
-    map_s: float = Field(description="seconds spent building the map (0 when one was given)")
+    map_s: float = Field(description="seconds spent building the map, or loading the one given")
     stage_seconds: dict[str, list[float]] = Field(description="per stage, seconds per frame with people")
     pipeline_seconds_per_frame: list[float] = Field(description="frames with people, reasoner calls excluded")
     reasoner_seconds_per_frame: list[float]

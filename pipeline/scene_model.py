@@ -44,19 +44,14 @@ class SceneModel:
 
     @classmethod
     def prepare(cls, dataset: RobotDataset, config: RunConfig, out: Path, progress: bool) -> SceneModel:
-        from pipeline.detections import make_detector
+        from pipeline.detections import detector_for
         from pipeline.heads import make_head_source
         from pipeline.mapping.fuse import MapIndex, build_map
         from pipeline.mapping.objectmap import ObjectMap
         from pipeline.people import PeopleTracker
         from s3dsg.errors import InputError
 
-        det_opts = (
-            {"detections_dir": config.detections_dir, "variant": config.detections_variant}
-            if config.detections == "conceptgraphs"
-            else {}
-        )
-        detector = make_detector(config.detections, dataset, **det_opts)
+        detector = detector_for(config, dataset)
         if config.heads == "file":
             if not config.heads_dir:
                 raise InputError("--heads file needs --heads-dir (a folder of %06d.json head files)")

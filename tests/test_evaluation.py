@@ -315,11 +315,21 @@ def test_benchmark_two_scenes_tables_and_resume(tmp_path: Path, capsys) -> None:
         ("room_a", "reason", False), ("room_a", "cgh", False),
         ("room_b", "reason", False), ("room_b", "cgh", False),
     ]  # fmt: skip
+    # one map per scene, fused once and shared by both methods
+    assert [(m["scene"], m["skipped"]) for m in summary["maps"]] == [("room_a", False), ("room_b", False)]
+    for scene in ("room_a", "room_b"):
+        infos = [json.loads((out / "runs" / scene / m / "run.json").read_text()) for m in ("reason", "cgh")]
+        assert {i["config"]["map_path"] for i in infos} == {
+            next(m["map"] for m in summary["maps"] if m["scene"] == scene)
+        }
+        assert not any((out / "runs" / scene / m / "map").exists() for m in ("reason", "cgh"))
+    assert text.count("map: fused in") == 2
     # resume: finished runs are not run again, and the tables come out the same
     before = {p.name: p.read_bytes() for p in out.glob("table*")}
     stamp = (out / "runs" / "room_a" / "reason" / "run.json").stat().st_mtime_ns
     assert cli([*args[:-2], "--workers", "1"]) == 0
-    assert "4 runs (0 run, 4 resumed)" in capsys.readouterr().out
+    again = capsys.readouterr().out
+    assert "4 runs (0 run, 4 resumed)" in again and again.count("map: resumed") == 2
     assert (out / "runs" / "room_a" / "reason" / "run.json").stat().st_mtime_ns == stamp
     assert {p.name: p.read_bytes() for p in out.glob("table*")} == before
     # a different config over the same folder is refused, not silently mixed

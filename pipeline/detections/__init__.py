@@ -23,4 +23,22 @@ def make_detector(name: str, dataset, **options) -> Detector:
     return load_backend(DETECTORS, name, "detector")(dataset, **options)
 
 
-__all__ = ["DETECTORS", "PERSON_CLASSES", "Detection", "Detector", "is_person", "make_detector"]
+def detector_for(config, dataset) -> Detector:
+    """The detector a `RunConfig` names, with its options, over `dataset`."""
+    options = (
+        {"detections_dir": config.detections_dir, "variant": config.detections_variant}
+        if config.detections == "conceptgraphs"
+        else {}
+    )
+    return make_detector(config.detections, dataset, **options)
+
+
+__all__ = [
+    "DETECTORS",
+    "PERSON_CLASSES",
+    "Detection",
+    "Detector",
+    "detector_for",
+    "is_person",
+    "make_detector",
+]

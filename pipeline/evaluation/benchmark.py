@@ -1,11 +1,15 @@
 """`s3dsg pipeline benchmark`: every method on every scene, evaluated, as the paper's tables.
 
-Layout under OUT: `runs/<scene>/<method>/` (run folders), `reports/<scene>/<method>/`
+Layout under OUT: `maps/<scene>/<detector>/map.json` (one object map per scene, fused once and
+shared by every method: the map does not depend on the method), `runs/<scene>/<method>/` (run
+folders, each naming its map in `map_path`), `reports/<scene>/<method>/`
 (report.json, report.md, misses.csv, and `queries-all/`, `queries-fav/` where the dataset has
 queries), `table2.md|csv`, `table3.md|csv`, `table4.md|csv` (queries), `f1.png` and
 `benchmark.json`. A run whose run.json is complete (and states the same config) is not run
-again; evaluation, cheap, is redone every time. (scene, method) jobs are independent: with
-`workers > 1` they run in that many processes (spawned, so no thread state is forked).
+again, nor is a map whose map.json (written after its clouds) is there; evaluation, cheap, is
+redone every time. The maps are built first, then the (scene, method) jobs, which are
+independent: with `workers > 1` each stage runs in that many processes (spawned, so no thread
+state is forked). A config that names its own `map_path` uses that map for every scene.
 """
 
 from __future__ import annotations
@@ -40,12 +44,20 @@ class JobRecord(Versioned):
     evaluate_s: float
 
 
+class MapRecord(Versioned):
+    scene: str
+    map: str
+    skipped: bool = Field(description="the map was there already (resumed)")
+    map_s: float
+
+
 class BenchmarkSummary(Versioned):
     config: dict[str, Any] = Field(description="the RunConfig given, before each method's own")
     methods: list[str]
     scenes: list[str]
     voxel: float
     iou_threshold: float
+    maps: list[MapRecord] = Field(default_factory=list, description="the shared maps (none when given)")
     jobs: list[JobRecord]
     cells: list[Cell]
     wall_s: float
@@ -62,6 +74,40 @@ class Job:
     voxel: float
     threshold: float
     queries: bool
+
+
+@dataclass(frozen=True)
+class MapJob:
+    scene: str
+    dataset: Path
+    config: RunConfig
+    path: Path
+
+
+def detector_key(config: RunConfig) -> str:
+    """The folder the maps of one detector config go to: its name and a digest of its options,
+    so a rerun with other detections never picks up these maps."""
+    import hashlib
+    import json
+
+    options = [config.detections, config.detections_dir, config.detections_variant]
+    return f"{config.detections}-{hashlib.sha256(json.dumps(options).encode()).hexdigest()[:10]}"
+
+
+def build_scene_map(job: MapJob) -> MapRecord:
+    """Fuse the scene's map unless a complete one is there (map.json is written last)."""
+    from pipeline.dataset import RobotDataset
+    from pipeline.detections import detector_for
+    from pipeline.mapping.fuse import build_map
+
+    start = time.perf_counter()
+    skipped = job.path.is_file()
+    if not skipped:
+        dataset = RobotDataset(job.dataset)
+        build_map(dataset, detector_for(job.config, dataset), job.path)
+    return MapRecord(
+        scene=job.scene, map=str(job.path), skipped=skipped, map_s=round(time.perf_counter() - start, 3)
+    )
 
 
 def scene_name(dataset: Path) -> str:
@@ -159,12 +205,13 @@ def plan(
                 f"two datasets are named {name} ({names[name]} and {d}): scenes go by folder name"
             )
         names[name] = Path(d)
+    maps = {name: map_job(name, d, config, out) for name, d in names.items()}
     return [
         Job(
             scene=name,
             dataset=d,
             method=m,
-            config=config.model_copy(update={"method": m}),
+            config=config.model_copy(update={"method": m, "map_path": str(maps[name].path)}),
             run_dir=out / "runs" / name / m,
             report_dir=out / "reports" / name / m,
             voxel=voxel,
@@ -176,6 +223,13 @@ def plan(
     ]
 
 
+def map_job(scene: str, dataset: Path, config: RunConfig, out: Path) -> MapJob:
+    """Where scene's shared map goes (or the config's own map)."""
+    if config.map_path:
+        return MapJob(scene, dataset, config, Path(config.map_path))
+    return MapJob(scene, dataset, config, out / "maps" / scene / detector_key(config) / "map.json")
+
+
 def benchmark(
     datasets: Sequence[Path], methods: Sequence[str], config: RunConfig, out: str | Path, workers: int = 1,
     voxel: float = DEFAULT_VOXEL, threshold: float = IOU_THRESHOLD, queries: bool = True,
@@ -185,28 +239,26 @@ def benchmark(
     start = time.perf_counter()
     out = Path(out)
     jobs = plan(datasets, methods, config, out, voxel, threshold, queries)
-    done: list[tuple[JobRecord, Cell]] = []
     failures: list[str] = []
     report = progress or (lambda _msg: None)
-    if workers <= 1:
-        for job in jobs:
-            try:
-                done.append(run_job(job))
-                report(_line(*done[-1]))
-            except InputError as exc:
-                failures.append(f"{job.scene}/{job.method}: {exc}")
-    else:
-        import multiprocessing
-
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(run_job, job): job for job in jobs}
-            for future in as_completed(futures):
-                job = futures[future]
-                try:
-                    done.append(future.result())
-                    report(_line(*done[-1]))
-                except InputError as exc:
-                    failures.append(f"{job.scene}/{job.method}: {exc}")
+    scene_maps = {j.scene: map_job(j.scene, j.dataset, config, out) for j in jobs}  # one per scene
+    to_fuse = [] if config.map_path else list(scene_maps.values())
+    maps: list[MapRecord] = []
+    unmapped: set[str] = set()
+    for job, record, error in _each(build_scene_map, to_fuse, workers):
+        if error:
+            failures.append(f"{job.scene} map: {error}")
+            unmapped.add(job.scene)
+        else:
+            maps.append(record)
+            report(f"{job.scene} map: " + ("resumed" if record.skipped else f"fused in {record.map_s:.1f} s"))
+    done: list[tuple[JobRecord, Cell]] = []
+    for job, result, error in _each(run_job, [j for j in jobs if j.scene not in unmapped], workers):
+        if error:
+            failures.append(f"{job.scene}/{job.method}: {error}")
+        else:
+            done.append(result)
+            report(_line(*result))
     order = {(j.scene, j.method): k for k, j in enumerate(jobs)}
     done.sort(key=lambda rc: order[(rc[0].scene, rc[0].method)])
     scenes = list(dict.fromkeys(j.scene for j in jobs))
@@ -214,13 +266,38 @@ def benchmark(
     written = write_tables(cells, scenes, list(methods), out) if cells else []
     summary = BenchmarkSummary(
         config=config.model_dump(mode="json"), methods=list(methods), scenes=scenes, voxel=voxel,
-        iou_threshold=threshold, jobs=[r for r, _ in done], cells=cells,
+        iou_threshold=threshold, maps=sorted(maps, key=lambda m: scenes.index(m.scene)),
+        jobs=[r for r, _ in done], cells=cells,
         wall_s=round(time.perf_counter() - start, 3),
     )  # fmt: skip
     written.append(write_model(out / "benchmark.json", summary))
     if failures:
-        raise InputError(f"{len(failures)} of {len(jobs)} runs failed: " + "; ".join(failures))
+        raise InputError(
+            f"{len(failures)} of {len(to_fuse)} maps and {len(jobs)} runs failed: " + "; ".join(failures)
+        )
     return summary, written
+
+
+def _each(func, jobs: list, workers: int):
+    """(job, result, None) or (job, None, InputError) for each job, in `workers` spawned
+    processes when more than one; results come as they finish."""
+    if workers <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            try:
+                yield job, func(job), None
+            except InputError as exc:
+                yield job, None, exc
+        return
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context) as pool:
+        futures = {pool.submit(func, job): job for job in jobs}
+        for future in as_completed(futures):
+            try:
+                yield futures[future], future.result(), None
+            except InputError as exc:
+                yield futures[future], None, exc
 
 
 def _line(record: JobRecord, cell: Cell) -> str:
