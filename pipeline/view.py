@@ -107,12 +107,9 @@ def serve_run(
     server = viser.ViserServer(host=host, port=port, verbose=False)
     viewer = build_viewer(server, view)
     if block:
-        try:
-            server.sleep_forever()
-        except KeyboardInterrupt:
-            pass  # Ctrl-C is how one leaves
-        finally:
-            server.stop()
+        from s3dsg.serving import serve_until_interrupted
+
+        serve_until_interrupted(viewer.stop)
     return viewer
 
 
@@ -370,14 +367,6 @@ def view_command(run: Path, gt: Path | None, navigation: Path | None, host: str,
     """Serve a viser page of the run folder RUN: map, people, edges, ground truth, frames, paths."""
     viewer = serve_run(run, gt=gt, navigation=navigation, host=host, port=port, block=False)
     click.echo(f"serving {run} at {viewer.url} (Ctrl-C to stop)")
-    try:
-        viewer.server.sleep_forever()
-    except KeyboardInterrupt:
-        pass  # Ctrl-C is how one leaves
-    finally:
-        # stop on a helper thread, bounded: leaving must not wait on a client that never closes
-        import threading
+    from s3dsg.serving import serve_until_interrupted
 
-        stopping = threading.Thread(target=viewer.stop, daemon=True)
-        stopping.start()
-        stopping.join(timeout=5.0)
+    serve_until_interrupted(viewer.stop)

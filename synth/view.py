@@ -232,12 +232,9 @@ def serve_dataset(
     server = DatasetServer(host=host, port=port)
     server.view = build_view(server, data)
     if block:
-        try:
-            server.sleep_forever()
-        except KeyboardInterrupt:
-            pass  # Ctrl-C is how one leaves
-        finally:
-            server.stop()
+        from s3dsg.serving import serve_until_interrupted
+
+        serve_until_interrupted(server.stop)
     return server
 
 

@@ -74,13 +74,9 @@ class AnnotatorServer:
 
     def run_until_interrupted(self) -> None:
         """Serve until Ctrl-C, then stop."""
-        try:
-            while True:
-                time.sleep(3600)
-        except KeyboardInterrupt:
-            pass  # Ctrl-C is how one leaves
-        finally:
-            self.stop()
+        from s3dsg.serving import serve_until_interrupted
+
+        serve_until_interrupted(self.stop)
 
     def session(self, client_id: int) -> Session | None:
         with self._sessions_lock:

@@ -1,0 +1,48 @@
+"""`s3dsg.serving.serve_until_interrupted`: Ctrl-C stops the server, and a stop that hangs
+does not keep the process from leaving."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+CHILD = """
+import sys, time
+from s3dsg.serving import serve_until_interrupted
+
+def stop():
+    print("stopping", flush=True)
+    if sys.argv[1] == "hang":
+        time.sleep(60)
+    print("stopped", flush=True)
+
+print("serving", flush=True)
+serve_until_interrupted(stop, stop_timeout_s=1.0)
+print("left", flush=True)
+"""
+
+
+def _default_sigint() -> None:
+    # An earlier test in this process may leave SIGINT ignored, which a child inherits.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.mark.parametrize("mode", ["quick", "hang"])
+def test_ctrl_c_stops_and_leaves(mode: str) -> None:
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, mode], stdout=subprocess.PIPE, text=True, preexec_fn=_default_sigint
+    )
+    assert child.stdout.readline().strip() == "serving"
+    time.sleep(0.2)
+    child.send_signal(signal.SIGINT)
+    start = time.monotonic()
+    out, _ = child.communicate(timeout=20)
+    assert child.returncode == 0
+    lines = out.split()
+    assert lines[0] == "stopping" and lines[-1] == "left"
+    assert ("stopped" in lines) == (mode == "quick")  # a hanging stop is left behind
+    assert time.monotonic() - start < 10
