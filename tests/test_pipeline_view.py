@@ -350,9 +350,9 @@ def test_cli_prints_the_url_it_bound_and_stops_on_ctrl_c(hand) -> None:
     code += f"'--gt', {str(gt)!r}, '--port', '{port}']))"
     # one pipe, drained to the end on its own thread: a child writing to a full pipe nobody reads
     # blocks, and would look like a server that does not stop
-    # and SIGINT at its default in the child: a signal ignored in this process (an earlier test's
-    # worker pool or Ray can leave it so) stays ignored across exec, and Python then never raises
-    # KeyboardInterrupt
+    # and SIGINT at its default in the child: pytest started as a background job of a
+    # non-interactive shell (`make test &`) has SIGINT ignored from birth, an ignored signal
+    # stays ignored across exec, and Python then never raises KeyboardInterrupt
     proc = subprocess.Popen(
         [sys.executable, "-c", code],
         stdout=subprocess.PIPE,

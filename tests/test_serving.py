@@ -27,7 +27,7 @@ print("left", flush=True)
 
 
 def _default_sigint() -> None:
-    # An earlier test in this process may leave SIGINT ignored, which a child inherits.
+    # A shell starts background jobs with SIGINT ignored; a child would inherit that.
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
