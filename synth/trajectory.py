@@ -22,6 +22,7 @@ planner reads the scene record: it is part of the generator, not of the pipeline
 
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 import math
@@ -175,7 +176,7 @@ class Grid:
     def connected_to_doors(self, record: SceneRecord) -> np.ndarray:
         """The walkable cells connected to a doorway (a home without doors: its largest region),
         where viewpoints may lie: floor that furniture, people or a leaf shut off is left out."""
-        labels, count = ndimage.label(self.walkable, structure=np.ones((3, 3), bool))
+        labels, count = self.regions
         if count == 0:
             return self.walkable
         wanted = set()
@@ -190,9 +191,14 @@ class Grid:
             wanted = {int(np.argmax(np.bincount(labels.reshape(-1))[1:])) + 1}
         return np.isin(labels, sorted(wanted))
 
+    @functools.cached_property
+    def regions(self) -> tuple[np.ndarray, int]:
+        """The walkable floor's 8-connected regions: (labels, count), labelled once per grid."""
+        return ndimage.label(self.walkable, structure=np.ones((3, 3), bool))
+
     def region_of(self, point) -> np.ndarray:
         """The walkable cells connected to `point` (8-connected), as a boolean grid."""
-        labels, _ = ndimage.label(self.walkable, structure=np.ones((3, 3), bool))
+        labels, _ = self.regions
         return labels == labels[self.cell(point)]
 
     def box_cells(self, x0: float, y0: float, x1: float, y1: float) -> tuple[slice, slice]:
