@@ -64,6 +64,14 @@ class BenchmarkSummary(Versioned):
 
 
 @dataclass(frozen=True)
+class MapJob:
+    scene: str
+    dataset: Path
+    config: RunConfig
+    path: Path
+
+
+@dataclass(frozen=True)
 class Job:
     scene: str
     dataset: Path
@@ -74,14 +82,7 @@ class Job:
     voxel: float
     threshold: float
     queries: bool
-
-
-@dataclass(frozen=True)
-class MapJob:
-    scene: str
-    dataset: Path
-    config: RunConfig
-    path: Path
+    map: MapJob  # the scene's shared map (config.map_path names its file)
 
 
 def detector_key(config: RunConfig) -> str:
@@ -217,6 +218,7 @@ def plan(
             voxel=voxel,
             threshold=threshold,
             queries=queries,
+            map=maps[name],
         )
         for name, d in names.items()
         for m in methods
@@ -241,7 +243,7 @@ def benchmark(
     jobs = plan(datasets, methods, config, out, voxel, threshold, queries)
     failures: list[str] = []
     report = progress or (lambda _msg: None)
-    scene_maps = {j.scene: map_job(j.scene, j.dataset, config, out) for j in jobs}  # one per scene
+    scene_maps = {j.scene: j.map for j in jobs}  # one per scene
     to_fuse = [] if config.map_path else list(scene_maps.values())
     maps: list[MapRecord] = []
     unmapped: set[str] = set()
