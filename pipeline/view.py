@@ -18,6 +18,9 @@ import click
 import numpy as np
 
 from pipeline.view_scene import PERSON_COLOUR, Arc, RunView, load_image, load_view
+from s3dsg.serving import (
+    serve_until_interrupted,  # at import: Ctrl-C right after the URL prints must land in its try
+)
 
 if TYPE_CHECKING:
     import viser
@@ -107,8 +110,6 @@ def serve_run(
     server = viser.ViserServer(host=host, port=port, verbose=False)
     viewer = build_viewer(server, view)
     if block:
-        from s3dsg.serving import serve_until_interrupted
-
         serve_until_interrupted(viewer.stop)
     return viewer
 
@@ -367,6 +368,4 @@ def view_command(run: Path, gt: Path | None, navigation: Path | None, host: str,
     """Serve a viser page of the run folder RUN: map, people, edges, ground truth, frames, paths."""
     viewer = serve_run(run, gt=gt, navigation=navigation, host=host, port=port, block=False)
     click.echo(f"serving {run} at {viewer.url} (Ctrl-C to stop)")
-    from s3dsg.serving import serve_until_interrupted
-
     serve_until_interrupted(viewer.stop)

@@ -22,6 +22,9 @@ from s3dsg.geometry import Box3D
 from s3dsg.io import read_model
 from s3dsg.ply import read_ply
 from s3dsg.scene import SceneRecord
+from s3dsg.serving import (
+    serve_until_interrupted,  # at import: Ctrl-C right after the URL prints must land in its try
+)
 from synth.plan import FRAME_COLOURS
 
 MAX_POINTS = 1_000_000
@@ -232,8 +235,6 @@ def serve_dataset(
     server = DatasetServer(host=host, port=port)
     server.view = build_view(server, data)
     if block:
-        from s3dsg.serving import serve_until_interrupted
-
         serve_until_interrupted(server.stop)
     return server
 

@@ -23,6 +23,9 @@ from annotate.app.video import Video
 from annotate.scene import AnnotationScene, SceneEntity
 from annotate.store import LabelStore
 from s3dsg.geometry import Box3D
+from s3dsg.serving import (
+    serve_until_interrupted,  # at import: Ctrl-C right after the URL prints must land in its try
+)
 
 log = logging.getLogger(__name__)
 
@@ -74,8 +77,6 @@ class AnnotatorServer:
 
     def run_until_interrupted(self) -> None:
         """Serve until Ctrl-C, then stop."""
-        from s3dsg.serving import serve_until_interrupted
-
         serve_until_interrupted(self.stop)
 
     def session(self, client_id: int) -> Session | None:
