@@ -297,6 +297,8 @@ def test_a_server_restart_keeps_the_login_and_the_labels(tmp_path: Path) -> None
     session.choose_target("sofa_1")
     session.page.phrase.value = "sitting on"
     assert session.add() is not None
+    # The browser's copy of the login arrives as a websocket message: copy it once it is there.
+    wait_until(lambda: STORAGE_KEY in client.storage)
     app_storage = dict(client.storage)
     first.close()
     first.server.stop()
