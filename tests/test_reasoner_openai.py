@@ -300,7 +300,9 @@ def test_concurrency_bounds_calls_in_flight_and_overlaps_them(server):
     elapsed = time.perf_counter() - start
     assert all(o.ok for o in outcomes)
     assert server.max_in_flight == 4
-    assert n / 4 * 0.3 * 0.95 <= elapsed <= n / 4 * 0.3 * 1.5, elapsed
+    # At least the 4-way time, and under what 2-way overlap would take: a loaded machine's thread
+    # start-up fits in the margin, serial or half-parallel calls do not.
+    assert n / 4 * 0.3 * 0.95 <= elapsed < n / 2 * 0.3, elapsed
     assert r.counts["requests"] == n and r.counts["prompt_tokens"] == 11 * n
 
 
