@@ -110,10 +110,23 @@ def _angle(head, point: np.ndarray) -> tuple[float, float]:
     return math.degrees(math.acos(float(np.clip(d @ head.gaze / max(dist, 1e-9), -1, 1)))), dist
 
 
-def _person_phrase(person: PersonCue, target_speaking: bool, use_face: bool) -> str:
+def _person_phrases(person: PersonCue, target_speaking: bool, use_face: bool) -> tuple[str, ...]:
+    """What a person does toward the person they look at: talking or listening to them is
+    also looking at them, so a speaker's or a listener's gaze gives both phrases."""
     if speaking(person, use_face):
-        return "talking to"
-    return "listening to" if target_speaking else "looking at"
+        return "talking to", "looking at"
+    return ("listening to", "looking at") if target_speaking else ("looking at",)
+
+
+def _remote_phrases(person: PersonCue, use_face: bool) -> tuple[str, ...]:
+    """The activities to solve for a person whose gaze target is outside the image."""
+    if speaking(person, use_face):
+        return "talking to someone", "looking at something"
+    return ("looking at something",)
+
+
+def _is_speech(phrase: str) -> bool:
+    return phrase.lower().startswith(("talking", "speaking", "chatting", "calling"))
 
 
 class CuesReasoner(Reasoner):
@@ -205,15 +218,16 @@ class CuesReasoner(Reasoner):
                 continue
             target = self._gazed(person, ctx.marks, support[0] if support else None)
             if target is not None:
-                phrase = (
-                    _person_phrase(person, target.node in talking, use_face)
+                phrases = (
+                    _person_phrases(person, target.node in talking, use_face)
                     if target.is_person
-                    else object_phrase(target.class_name)
+                    else (object_phrase(target.class_name),)
                 )
-                local.append(LocalActivity(person=person.mark, target=target.mark, phrase=phrase))
+                local += [LocalActivity(person=person.mark, target=target.mark, phrase=p) for p in phrases]
             elif with_remote:
-                phrase = "talking to someone" if speaking(person, use_face) else "looking at something"
-                remote.append(RemoteActivity(person=person.mark, phrase=phrase))
+                remote += [
+                    RemoteActivity(person=person.mark, phrase=p) for p in _remote_phrases(person, use_face)
+                ]
         return local, remote
 
     @staticmethod
@@ -229,23 +243,25 @@ class CuesReasoner(Reasoner):
 
     # -- call 3 ---------------------------------------------------------------------------
     def _solve(self, ctx: SolveContext) -> SolverChoice:
+        speech = _is_speech(ctx.phrase)  # one talks to people only
         best, best_angle = None, SOLVE_CONE_DEG
         for v in ctx.visible:
             if (
                 v.visibility < 0.1
                 or v.entity == ctx.person.node
-                or (not v.is_person and _has(v.class_name, STRUCTURE))
+                or (not v.is_person and (speech or _has(v.class_name, STRUCTURE)))
             ):
                 continue
             if v.bearing_deg < best_angle and v.distance <= GAZE_RANGE_M:
                 best, best_angle = v, v.bearing_deg
         if best is None:
             return SolverChoice(target=None, phrase=None, reason="nothing visible near the gaze ray")
-        if best.is_person:
-            if ctx.person.node in ctx.speaking:
-                phrase = "talking to"
-            else:
-                phrase = "listening to" if best.entity in ctx.speaking else "looking at"
+        if speech:
+            phrase = "talking to"
+        elif best.is_person:
+            # A speaker's own "looking at" stays looking; a silent watcher of a speaker listens.
+            speaker = ctx.person.node in ctx.speaking
+            phrase = "listening to" if best.entity in ctx.speaking and not speaker else "looking at"
         else:
             phrase = object_phrase(best.class_name)
         reason = f"{best.class_name} {best.bearing_deg:.0f} deg off the gaze, SOI {best.visibility:.2f}"
