@@ -30,9 +30,14 @@ from pipeline.reasoners.base import CallOutcome, Reasoner, ReasonerCall
 
 @dataclass(frozen=True)
 class Later:
-    """The rest of a frame's work, to run once the fused people are ready."""
+    """A frame's solver step, run once every frame's behaviour descriptions are in.
 
-    run: Callable
+    `outcome` is the frame's so far (its descriptions among it); `run(speakers)` finishes it,
+    given the people the whole sequence's descriptions call speaking.
+    """
+
+    outcome: object  # run.FrameOutcome
+    run: Callable[[frozenset[str]], object]
 
 
 class _Frame:
@@ -104,6 +109,14 @@ def _states(fp: FramePerception, descriptions: dict) -> dict[str, str]:
     return {p.node: descriptions[p.mark].physical_state for p in fp.people if p.mark in descriptions}
 
 
+def _speaking(fp: FramePerception, descriptions: dict) -> dict[str, bool]:
+    return {
+        p.node: "speaking" in descriptions[p.mark].social_attributes
+        for p in fp.people
+        if p.mark in descriptions
+    }
+
+
 def reason(
     model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, people_ready, *, one_call=False
 ):
@@ -123,6 +136,7 @@ def reason(
             ctx.descriptions.update(descriptions)
         answer = f.call(reasoner, propose_call(fp, ctx, described)).value
     f.out.descriptions = _states(fp, descriptions)
+    f.out.speaking = _speaking(fp, descriptions)
     if answer is None:
         return f.done([])
     observations, remote, ungrounded = ground(fp, answer)
@@ -131,30 +145,30 @@ def reason(
     if not remote:
         return f.done(observations)
 
-    def solve(resumed: bool = False):  # the context estimator renders every other person
-        if resumed:
-            f.resume()
+    def solve(speakers: frozenset[str]):  # the context estimator renders every other person
+        f.resume()
         f.wait(people_ready)
-        found = _solve_remote(f, model, reasoner, fp, config, remote, descriptions)
+        found = _solve_remote(f, model, reasoner, fp, config, remote, descriptions, speakers)
         return f.done(observations + found)
 
-    # Before the people are fused, hand the rest back rather than hold a pool thread waiting.
-    if people_ready.is_set():
-        return solve()
+    # The solver hears who speaks from every frame's descriptions (a speaker in another room is
+    # never in the listener's frame), so it runs after them all: hand the rest back rather than
+    # hold a pool thread waiting.
     f.pause()
-    return Later(lambda: solve(resumed=True))
+    return Later(f.out, solve)
 
 
 def _solve_remote(
-    f: _Frame, model, reasoner, fp, config: RunConfig, remote, descriptions
+    f: _Frame, model, reasoner, fp, config: RunConfig, remote, descriptions, speakers: frozenset[str]
 ) -> list[Observation]:
     from pipeline.run import person_cues, solve_context
 
     if not remote:
         return []
     cues = {c.node: c for c in person_cues(model, fp)}
-    # who speaks, as this frame's behaviour descriptions say (call 1, or w/o BD's single call)
-    talking = {
+    # who speaks: as this frame's behaviour descriptions say (call 1, or w/o BD's single call),
+    # and as the sequence's say of everyone else (`consolidate.sequence_speakers`)
+    talking = speakers | {
         c.node
         for c in cues.values()
         if "speaking" in getattr(descriptions.get(c.mark), "social_attributes", ())

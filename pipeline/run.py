@@ -14,13 +14,13 @@ import json
 import threading
 import time
 from collections import Counter
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipeline.config import RunConfig
 from pipeline.dataset import RobotDataset
-from pipeline.reason.consolidate import Consolidator, Observation
+from pipeline.reason.consolidate import Consolidator, Observation, sequence_speakers
 from pipeline.reason.observations import FrameContext, PersonCue, SolveContext
 from pipeline.reason.perception import FramePerception
 from pipeline.run_info import RunInfo
@@ -42,6 +42,7 @@ class FrameOutcome:
     prompt_tokens: int = 0
     completion_tokens: int = 0
     descriptions: dict[str, str] = field(default_factory=dict)  # person -> physical state
+    speaking: dict[str, bool] = field(default_factory=dict)  # person -> described as speaking
     context_s: float = 0.0  # the interaction context estimator's share of pipeline_s
 
 
@@ -95,12 +96,21 @@ def _perceive_and_reason(model: SceneModel, reasoner, config: RunConfig, progres
         model.finish_people()
         people_ready.set()
         with _bar(len(futures), progress, "reasoning") as tick:
-            # frames that handed back their solver step go round once more, in frame order
-            futures = [pool.submit(r.run) if isinstance(r := f.result(), Later) else f for f in futures]
-            outcomes = []
+            firsts = []
             for f in futures:
-                outcomes.append(f.result())
-                tick()
+                firsts.append(first := f.result())
+                if not isinstance(first, Later):
+                    tick()
+            speakers = sequence_speakers(r.outcome if isinstance(r, Later) else r for r in firsts)
+            # frames that handed back their solver step go round once more, in frame order
+            seconds = [pool.submit(r.run, speakers) if isinstance(r, Later) else r for r in firsts]
+            outcomes = []
+            for r in seconds:
+                if isinstance(r, Future):
+                    outcomes.append(r.result())
+                    tick()
+                else:
+                    outcomes.append(r)
     except BaseException:
         people_ready.set()  # let waiting frames finish rather than hang
         pool.shutdown(wait=True, cancel_futures=True)

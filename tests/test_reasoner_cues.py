@@ -64,12 +64,17 @@ def test_two_silent_people_only_look() -> None:
     assert got == {(1, 2, "looking at"), (2, 1, "looking at")}
 
 
-def test_a_speaker_looking_out_of_the_image_has_two_activities_to_solve() -> None:
+def test_whoever_looks_out_of_the_image_has_a_social_activity_and_a_look_to_solve() -> None:
     speaker = person(1, "person_a", gaze_to=[2.0, 5.0, 1.6], talking=True)
     quiet = person(2, "person_b", gaze_to=[4.0, 5.0, 1.6], talking=False)
     ctx = FrameContext(people=(speaker, quiet), marks=(mark_of(speaker), mark_of(quiet)))
     remote = [(r.person, r.phrase) for r in propose(ctx).remote]
-    assert remote == [(1, "talking to someone"), (1, "looking at something"), (2, "looking at something")]
+    assert remote == [
+        (1, "talking to someone"),
+        (1, "looking at something"),
+        (2, "listening to someone"),
+        (2, "looking at something"),
+    ]
 
 
 def visible(entity: str, class_name: str, bearing: float, is_person: bool) -> Visible:
@@ -78,20 +83,32 @@ def visible(entity: str, class_name: str, bearing: float, is_person: bool) -> Vi
 
 def test_the_solver_gives_the_phrase_that_fits_the_activity_and_the_target() -> None:
     speaker = person(1, "person_a", gaze_to=[2.0, 5.0, 1.6], talking=True)
-    seen = (visible("tv_1", "tv", 2.0, False), visible("person_c", "person", 8.0, True))
+    quiet = person(2, "person_b", gaze_to=[2.0, 5.0, 1.6], talking=False)
+    tv = visible("tv_1", "tv", 2.0, False)
+    other = visible("person_c", "person", 8.0, True)
 
-    def choice(who, phrase, speaking):
+    def choice(who, phrase, seen, speaking):
         got = solve(SolveContext(who, phrase, seen, speaking=frozenset(speaking)))
         return got.target, got.phrase
 
-    # Speech goes to the nearest person to the gaze, never to the closer TV.
-    assert choice(speaker, "talking to someone", {"person_a"}) == ("person_c", "talking to")
-    assert choice(speaker, "looking at something", {"person_a"}) == ("tv_1", "watching")
-    only_people = (seen[1],)
-    got = solve(SolveContext(speaker, "looking at something", only_people, speaking=frozenset({"person_a"})))
-    assert (got.target, got.phrase) == ("person_c", "looking at")  # the speaker's own look stays a look
-    quiet = person(2, "person_b", gaze_to=[2.0, 5.0, 1.6], talking=False)
-    got = solve(SolveContext(quiet, "looking at something", only_people, speaking=frozenset({"person_c"})))
-    assert (got.target, got.phrase) == ("person_c", "listening to")
-    nobody = solve(SolveContext(speaker, "talking to someone", seen[:1], speaking=frozenset({"person_a"})))
-    assert nobody.target is None  # no person in view: nobody to talk to
+    # Speech goes to the person nearest the gaze, never to the closer TV; a look to the TV.
+    assert choice(speaker, "talking to someone", (tv, other), {"person_a"}) == ("person_c", "talking to")
+    assert choice(speaker, "looking at something", (tv, other), {"person_a"}) == ("tv_1", "watching")
+    assert choice(speaker, "talking to someone", (tv,), {"person_a"}) == (None, None)  # nobody to talk to
+    # A look at a person stays a look; listening needs a speaker in view.
+    assert choice(quiet, "looking at something", (other,), {"person_c"}) == ("person_c", "looking at")
+    assert choice(quiet, "listening to someone", (tv, other), {"person_c"}) == ("person_c", "listening to")
+    assert choice(quiet, "listening to someone", (tv, other), set()) == (None, None)
+
+
+def test_speakers_are_who_most_frames_describe_speaking() -> None:
+    from types import SimpleNamespace
+
+    from pipeline.reason.consolidate import sequence_speakers
+
+    frames = [
+        {"person_a": True, "person_b": False},
+        {"person_a": True, "person_b": True},  # one misread face
+        {"person_a": False, "person_b": False, "person_c": True},
+    ]
+    assert sequence_speakers(SimpleNamespace(speaking=f) for f in frames) == {"person_a", "person_c"}

@@ -90,3 +90,18 @@ class Consolidator:
 def keep_threshold(m: int, tau: float, n_min: int) -> float:
     """max(tau * M, N_min)."""
     return max(tau * m, float(n_min))
+
+
+def sequence_speakers(outcomes: Iterable) -> frozenset[str]:
+    """People described as speaking in more than half the frames whose descriptions name them.
+
+    The solver's view of who speaks beyond the subject's own frame: a listener in one room
+    and the speaker in the next never share an image. A majority rather than any one frame,
+    so one misread face does not make a speaker.
+    """
+    said, described = Counter(), Counter()
+    for o in outcomes:
+        for person, speaking in o.speaking.items():
+            described[person] += 1
+            said[person] += speaking
+    return frozenset(p for p, n in described.items() if 2 * said[p] > n)

@@ -1,8 +1,8 @@
 """Activity Solver: a remote activity's target from the partial 3DSG the person can see.
 
 Call 3 gets the entities in the person's frustum (compact [id, class, centre] plus their
-visibility (SOI), distance and bearing from the gaze) and the behaviour description, and
-picks the target or none.
+visibility (SOI), distance and bearing from the gaze, and for people whether the sequence's
+descriptions call them speaking) and the behaviour description, and picks the target or none.
 """
 
 from __future__ import annotations
@@ -15,7 +15,10 @@ from pipeline.reasoners.base import ReasonerCall
 from pipeline.reasoners.schemas import SolverChoice
 
 
-def partial_graph(visible: list[Visible], centres: dict, min_visibility: float) -> list[dict]:
+def partial_graph(
+    visible: list[Visible], centres: dict, min_visibility: float, speaking: frozenset[str] = frozenset()
+) -> list[dict]:
+    """The visible entities as the solver reads them; a person who speaks says so."""
     return [
         {
             "id": v.entity,
@@ -25,13 +28,14 @@ def partial_graph(visible: list[Visible], centres: dict, min_visibility: float) 
             "distance_m": round(v.distance, 2),
             "bearing_deg": round(v.bearing_deg, 1),
         }
+        | ({"speaking": True} if v.is_person and v.entity in speaking else {})
         for v in visible
         if v.visibility >= min_visibility
     ]
 
 
 def solve_call(ctx: SolveContext, description, glossary: str, min_visibility: float) -> ReasonerCall:
-    nodes = partial_graph(list(ctx.visible), ctx.centres, min_visibility)
+    nodes = partial_graph(list(ctx.visible), ctx.centres, min_visibility, ctx.speaking)
     variables = {
         "person": ctx.person.node,
         "phrase": ctx.phrase,

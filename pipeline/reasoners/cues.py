@@ -119,14 +119,21 @@ def _person_phrases(person: PersonCue, target_speaking: bool, use_face: bool) ->
 
 
 def _remote_phrases(person: PersonCue, use_face: bool) -> tuple[str, ...]:
-    """The activities to solve for a person whose gaze target is outside the image."""
+    """The activities to solve for a person whose gaze target is outside the image: a silent
+    one may be listening to someone out of view, which only the solver can tell."""
     if speaking(person, use_face):
         return "talking to someone", "looking at something"
+    if use_face:
+        return "listening to someone", "looking at something"
     return ("looking at something",)
 
 
 def _is_speech(phrase: str) -> bool:
     return phrase.lower().startswith(("talking", "speaking", "chatting", "calling"))
+
+
+def _is_listening(phrase: str) -> bool:
+    return phrase.lower().startswith(("listening", "hearing"))
 
 
 class CuesReasoner(Reasoner):
@@ -243,26 +250,26 @@ class CuesReasoner(Reasoner):
 
     # -- call 3 ---------------------------------------------------------------------------
     def _solve(self, ctx: SolveContext) -> SolverChoice:
-        speech = _is_speech(ctx.phrase)  # one talks to people only
+        speech, listening = _is_speech(ctx.phrase), _is_listening(ctx.phrase)
         best, best_angle = None, SOLVE_CONE_DEG
         for v in ctx.visible:
             if (
                 v.visibility < 0.1
                 or v.entity == ctx.person.node
-                or (not v.is_person and (speech or _has(v.class_name, STRUCTURE)))
+                or (not v.is_person and (speech or listening or _has(v.class_name, STRUCTURE)))
+                or (listening and v.entity not in ctx.speaking)  # one listens to a speaker
             ):
                 continue
             if v.bearing_deg < best_angle and v.distance <= GAZE_RANGE_M:
                 best, best_angle = v, v.bearing_deg
         if best is None:
-            return SolverChoice(target=None, phrase=None, reason="nothing visible near the gaze ray")
+            why = "no speaker" if listening else "nothing visible"
+            return SolverChoice(target=None, phrase=None, reason=f"{why} near the gaze ray")
         if speech:
             phrase = "talking to"
-        elif best.is_person:
-            # A speaker's own "looking at" stays looking; a silent watcher of a speaker listens.
-            speaker = ctx.person.node in ctx.speaking
-            phrase = "listening to" if best.entity in ctx.speaking and not speaker else "looking at"
+        elif listening:
+            phrase = "listening to"
         else:
-            phrase = object_phrase(best.class_name)
+            phrase = "looking at" if best.is_person else object_phrase(best.class_name)
         reason = f"{best.class_name} {best.bearing_deg:.0f} deg off the gaze, SOI {best.visibility:.2f}"
         return SolverChoice(target=best.entity, phrase=phrase, reason=reason)
