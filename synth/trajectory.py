@@ -355,6 +355,10 @@ class ViewModel:
             probes.append([centre, np.asarray(head, float)[:2] if head is not None else centre])
         self.probes = np.array(probes).reshape(-1, 2, 2)
         self.is_person = np.array([i < len(self.record.humans) for i in range(len(entities))], bool)
+        # rows of the entities some activity is directed at (scored in every frame)
+        self.activity_rows = sorted(
+            {self.index[r.object] for r in self.record.relationships if r.object in self.index}
+        )
         self.bins = np.arange(0.0, 2 * math.pi, YAW_BIN)
         k = self.intrinsics
         self.half_h = math.atan(k.cx / k.fx)
@@ -544,34 +548,37 @@ def _stops(view: ViewModel, spot: np.ndarray, watch: Phase, remote) -> list[Leg]
     each remote target that can be framed without its subjects, watch again; each stop long
     enough for the turn to it."""
     groups = _view_groups(view, spot, watch.subjects)
-    scores = _frame_scores(view, spot, watch)
-    yaw = float(view.bins[int(np.argmax(scores))])
+    watch_yaw = yaw = _best_yaw(view, _frame_scores(view, spot, watch))
     if len(groups) == 1:
         legs = [Leg(WATCH_S, [spot], watch)]
     else:  # the watch shared out over the groups, each at least WATCH_GROUP_S
         legs = []
         for i, members in enumerate(groups):
             phase = Phase("watch", watch.room, subjects=members)
-            to = float(view.bins[int(np.argmax(_frame_scores(view, spot, phase)))])
+            to = _best_yaw(view, _frame_scores(view, spot, phase))
             hold = max(WATCH_GROUP_S, WATCH_S * len(members) / len(watch.subjects))
-            legs.append(Leg((abs(float(_wrap(to - yaw))) / TURN_RATE if i else 0.0) + hold, [spot], phase))
+            legs.append(Leg((_turn_s(yaw, to) if i else 0.0) + hold, [spot], phase))
             yaw = to
     for target, subjects in remote:
         phase = Phase("remote", watch.room, target, subjects)
         shown = _remote_score(view, spot, view.pixels(spot), phase)
         if shown.max() <= 0:
             continue  # from here it never shows without its subject
-        to = float(view.bins[int(np.argmax(shown))])
-        legs.append(Leg(abs(float(_wrap(to - yaw))) / TURN_RATE + REMOTE_HOLD_S, [spot], phase))
+        to = _best_yaw(view, shown)
+        legs.append(Leg(_turn_s(yaw, to) + REMOTE_HOLD_S, [spot], phase))
         yaw = to
-    legs.append(
-        Leg(
-            abs(float(_wrap(float(view.bins[int(np.argmax(scores))]) - yaw))) / TURN_RATE + WATCH_END_S,
-            [spot],
-            watch,
-        )
-    )
+    legs.append(Leg(_turn_s(yaw, watch_yaw) + WATCH_END_S, [spot], watch))
     return legs
+
+
+def _turn_s(from_yaw: float, to_yaw: float) -> float:
+    """Seconds the camera takes to turn between two yaws, the short way round."""
+    return abs(float(_wrap(to_yaw - from_yaw))) / TURN_RATE
+
+
+def _best_yaw(view: ViewModel, scores: np.ndarray) -> float:
+    """The yaw bin (radians) of the highest score."""
+    return float(view.bins[int(np.argmax(scores))])
 
 
 def _view_groups(view: ViewModel, spot: np.ndarray, people: tuple[str, ...]) -> list[tuple[str, ...]]:
@@ -669,20 +676,22 @@ def _frame_scores(
 ) -> np.ndarray:
     """(bins,) how good each yaw is for this frame; the people in `focus` count extra."""
     px = view.pixels(position)
-    people = px[view.is_person]
-    shown = np.minimum(1.0, people / PERSON_PX)
-    whole = whole_of(people)
+    shown = np.minimum(1.0, px / PERSON_PX)  # (N, bins) each entity big enough in view
+    framed = shown * whole_of(px)  # and whole in view
     k = view.intrinsics
     clutter = np.minimum(1.0, px.sum(0) / (CLUTTER_SHARE * k.width * k.height))
-    score = W_ANY_PERSON * shown.max(0, initial=0.0) + W_PERSON * (shown * whole).sum(0) + W_CLUTTER * clutter
-    activity = [view.index[r.object] for r in view.record.relationships if r.object in view.index]
-    if activity:
-        score += W_ACTIVITY * np.minimum(1.0, px[sorted(set(activity))] / PERSON_PX).max(0)
+    people = view.is_person
+    score = (
+        W_ANY_PERSON * shown[people].max(0, initial=0.0)
+        + W_PERSON * framed[people].sum(0)
+        + W_CLUTTER * clutter
+    )
+    if view.activity_rows:
+        score += W_ACTIVITY * shown[view.activity_rows].max(0)
     if phase.kind == "watch" and phase.subjects:
-        mine = [view.index[s] for s in phase.subjects]
-        score += W_WATCH * (np.minimum(1.0, px[mine] / PERSON_PX) * whole_of(px[mine])).mean(0)
+        score += W_WATCH * framed[[view.index[s] for s in phase.subjects]].mean(0)
     if focus:
-        score += W_FOCUS * np.minimum(1.0, px[[view.index[s] for s in focus]] / PERSON_PX).sum(0)
+        score += W_FOCUS * shown[[view.index[s] for s in focus]].sum(0)
     if phase.kind == "remote":
         score += W_REMOTE * _remote_score(view, position, px, phase)
     near = view.near_share(position)
