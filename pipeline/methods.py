@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from pipeline.config import RunConfig
 from pipeline.reason.consolidate import Observation
@@ -27,6 +28,9 @@ from pipeline.reason.perception import FramePerception
 from pipeline.reason.solver import accept, solve_call
 from pipeline.reasoners.base import CallOutcome, Reasoner, ReasonerCall
 
+if TYPE_CHECKING:
+    from pipeline.run import FrameOutcome  # run imports this module
+
 
 @dataclass(frozen=True)
 class Later:
@@ -36,8 +40,8 @@ class Later:
     given the people the whole sequence's descriptions call speaking.
     """
 
-    outcome: object  # run.FrameOutcome
-    run: Callable[[frozenset[str]], object]
+    outcome: FrameOutcome
+    run: Callable[[frozenset[str]], FrameOutcome]
 
 
 class _Frame:
@@ -145,9 +149,9 @@ def reason(
     if not remote:
         return f.done(observations)
 
-    def solve(speakers: frozenset[str]):  # the context estimator renders every other person
+    def solve(speakers: frozenset[str]):
+        # Round two: the people are fused by then (the context estimator renders every other one).
         f.resume()
-        f.wait(people_ready)
         found = _solve_remote(f, model, reasoner, fp, config, remote, descriptions, speakers)
         return f.done(observations + found)
 
@@ -168,11 +172,7 @@ def _solve_remote(
     cues = {c.node: c for c in person_cues(model, fp)}
     # who speaks: as this frame's behaviour descriptions say (call 1, or w/o BD's single call),
     # and as the sequence's say of everyone else (`consolidate.sequence_speakers`)
-    talking = speakers | {
-        c.node
-        for c in cues.values()
-        if "speaking" in getattr(descriptions.get(c.mark), "social_attributes", ())
-    }
+    talking = speakers | {node for node, said in f.out.speaking.items() if said}
     glossary = model.glossary
     out = []
     seen_cache: dict[str, list] = {}

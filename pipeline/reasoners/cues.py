@@ -29,6 +29,7 @@ from pipeline.reasoners.schemas import (
     RemoteActivity,
     SolverChoice,
 )
+from s3dsg.frames.canonicalize import default_canonicalizer
 
 STANDING_HEAD_M = 1.35  # a head this high above the floor is standing
 LYING_RATIO = 1.4  # horizontal extent over vertical extent beyond which a low body lies
@@ -128,12 +129,9 @@ def _remote_phrases(person: PersonCue, use_face: bool) -> tuple[str, ...]:
     return ("looking at something",)
 
 
-def _is_speech(phrase: str) -> bool:
-    return phrase.lower().startswith(("talking", "speaking", "chatting", "calling"))
-
-
-def _is_listening(phrase: str) -> bool:
-    return phrase.lower().startswith(("listening", "hearing"))
+def _frame_of(phrase: str) -> str:
+    """The semantic frame of an activity phrase, by the canonicaliser a model's words go through."""
+    return default_canonicalizer()(phrase).frame
 
 
 class CuesReasoner(Reasoner):
@@ -250,7 +248,8 @@ class CuesReasoner(Reasoner):
 
     # -- call 3 ---------------------------------------------------------------------------
     def _solve(self, ctx: SolveContext) -> SolverChoice:
-        speech, listening = _is_speech(ctx.phrase), _is_listening(ctx.phrase)
+        frame = _frame_of(ctx.phrase)
+        speech, listening = frame == "SPEAK", frame == "LISTEN"
         best, best_angle = None, SOLVE_CONE_DEG
         for v in ctx.visible:
             if (
