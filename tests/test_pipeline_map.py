@@ -341,6 +341,18 @@ def test_cli_builds_a_map_and_prints_a_summary(dataset, built, tmp_path, capsys)
     assert out.read_bytes() == built[1].read_bytes()
 
 
+def test_cli_builds_the_detector_a_run_would(dataset, built, tmp_path, capsys) -> None:
+    # --detections-dir is for conceptgraphs; with oracle it is left out, as `pipeline run` does
+    # (the map command used to hand it to the oracle detector, which failed with a TypeError)
+    out = tmp_path / "cli" / "map.json"
+    args = ["pipeline", "map", str(dataset.root), "--out", str(out), "--no-progress", "--frame-stride", "1"]
+    assert run([*args, "--detections-dir", str(tmp_path)]) == 0
+    assert out.read_bytes() == built[1].read_bytes()
+    code = run([*args, "--detections", "conceptgraphs", "--detections-dir", str(tmp_path)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "no gsa_detections_gt folder" in err  # the conceptgraphs detector got it
+
+
 def test_cli_refuses_a_folder_that_is_not_a_dataset(tmp_path, capsys) -> None:
     code = run(["pipeline", "map", str(tmp_path), "--out", str(tmp_path / "map.json")])
     err = capsys.readouterr().err.strip()

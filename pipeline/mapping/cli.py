@@ -58,8 +58,9 @@ def map_command(
 ) -> None:
     """Fuse DATASET's per-frame detections into an object map, people excluded (ConceptGraphs-style),
     or import a ConceptGraphs map."""
+    from pipeline.config import RunConfig
     from pipeline.dataset import RobotDataset
-    from pipeline.detections import make_detector
+    from pipeline.detections import detector_for
     from pipeline.mapping.fuse import summary_line, timed_build
 
     robot = RobotDataset(dataset)
@@ -69,10 +70,14 @@ def map_command(
         imported = import_conceptgraphs_map(cg_map, out, robot.scene_id)
         click.echo(f"imported {len(imported.nodes)} nodes from {cg_map}; wrote {out}")
         return
-    options = {"detections_dir": detections_dir} if detections_dir is not None else {}
-    if detections == "conceptgraphs":
-        options["variant"] = variant
-    detector = make_detector(detections, robot, **options)
+    # the same detector a run with these flags would use (options a detector has no use for
+    # are left out, as `pipeline run` does)
+    chosen = RunConfig(
+        detections=detections,
+        detections_dir=str(detections_dir) if detections_dir is not None else None,
+        detections_variant=variant,
+    )
+    detector = detector_for(chosen, robot)
     result, seconds = timed_build(
         robot, detector, out, voxel=voxel, frame_stride=frame_stride, progress=progress
     )
