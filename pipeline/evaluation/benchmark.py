@@ -14,6 +14,8 @@ state is forked). A config that names its own `map_path` uses that map for every
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -88,9 +90,6 @@ class Job:
 def detector_key(config: RunConfig) -> str:
     """The folder the maps of one detector config go to: its name and a digest of its options,
     so a rerun with other detections never picks up these maps."""
-    import hashlib
-    import json
-
     options = [config.detections, config.detections_dir, config.detections_variant]
     return f"{config.detections}-{hashlib.sha256(json.dumps(options).encode()).hexdigest()[:10]}"
 
