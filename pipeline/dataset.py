@@ -4,7 +4,7 @@ ReaSoN may see what a robot would have: RGB, depth, intrinsics and camera poses,
 inputs named `oracle` that stand in for models (instance masks with the class table, head
 observations). `RobotDataset.path` refuses every ground-truth file, so a stage that tries
 to read the answers fails loudly instead of scoring well. Images are decoded with the
-generator's codecs (`synth.render.encode`: OpenCV and OpenEXR), one codec for both sides.
+core's codecs (`s3dsg.codecs`: OpenCV and OpenEXR), the same the generator writes with.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ class RobotDataset:
 
     def rgb(self, frame: int) -> np.ndarray:
         """HxWx3 uint8 RGB."""
-        from synth.render.encode import read_rgb
+        from s3dsg.codecs import read_rgb
 
         path = self.frame_file("rgb", frame)
         try:
@@ -97,19 +97,19 @@ class RobotDataset:
         """HxW float32 metres along +z; 0 where there is no surface."""
         exr = self.frame_file("depth", frame)
         if exr.is_file():
-            from synth.render.encode import read_exr
+            from s3dsg.codecs import read_depth
 
-            return np.asarray(read_exr(exr), dtype=np.float32)
+            return np.asarray(read_depth(exr), dtype=np.float32)
         png = self.frame_file("depth_mm", frame)
         if png.is_file():
-            from synth.render.encode import read_png16
+            from s3dsg.codecs import read_png16
 
             return read_png16(png).astype(np.float32) / 1000.0
         raise InputError(f"{self.root}: frame {frame} has no depth ({exr} nor {png})")
 
     def instance_mask(self, frame: int) -> np.ndarray:
         """Oracle: the renderer's HxW uint16 instance mask."""
-        from synth.render.encode import read_png16
+        from s3dsg.codecs import read_png16
 
         path = self.frame_file("instance", frame)
         if not path.is_file():

@@ -165,7 +165,7 @@ class SceneModel:
     @staticmethod
     def _marker_images(rgb, marks: list[Mark], masks: list[np.ndarray]) -> tuple[bytes, bytes]:
         from pipeline.reason.markers import draw_marks
-        from synth.render.encode import encode_jpeg
+        from s3dsg.codecs import encode_jpeg
 
         people = [(m.mark, mask) for m, mask in zip(marks, masks, strict=True) if m.is_person]
         every = [(m.mark, mask) for m, mask in zip(marks, masks, strict=True)]

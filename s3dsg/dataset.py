@@ -18,7 +18,7 @@ FRAME_FILES: dict[str, str] = {
     "instance": "frames/instance/{frame:06d}.png",
     "semantic": "frames/semantic/{frame:06d}.png",
 }
-# Oracle head observations, one JSON file per frame (pipeline.heads.base.HeadObservationsFile);
+# Oracle head observations, one JSON file per frame (s3dsg.heads.HeadObservationsFile);
 # not in FRAME_FILES, which lists the frame images.
 HEADS = "frames/heads/{frame:06d}.json"
 INTRINSICS = "camera/intrinsics.json"

@@ -161,8 +161,8 @@ def _plain(value: object) -> object:
 
 def batch_contact_sheet(out: Path, batch: BatchFile) -> np.ndarray:
     """One row per scene: its name over the first of `SHEET_THUMBS` RGB thumbnails spread over its frames."""
+    from s3dsg.codecs import read_rgb
     from synth.contact_sheet import _label, _thumb, sampled_frames
-    from synth.render.encode import read_rgb
 
     rows = []
     for scene in batch.scenes:
@@ -182,9 +182,9 @@ def batch_contact_sheet(out: Path, batch: BatchFile) -> np.ndarray:
 
 def write_summary(out: Path, batch: BatchFile) -> dict[str, Path]:
     """Write `summary.md`, `summary.csv` and `contact_sheet.png` of a finished batch."""
+    from s3dsg.codecs import encode_png
     from synth.camera_stats import camera_stats, combine
     from synth.coverage import coverage_stats
-    from synth.exports.common import encode_png
 
     out = Path(out)
     roots = [out / s.name for s in batch.scenes]

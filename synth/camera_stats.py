@@ -175,7 +175,7 @@ def remote_pairs(record_relations, instance_of: dict[str, int]) -> list[tuple[in
 
 def dataset_figures(dataset_dir: str | Path) -> list[FrameFigures]:
     """Per-frame figures of a rendered dataset (its instance masks and EXR depth)."""
-    from synth.exports.common import decode_exr, decode_image
+    from s3dsg.codecs import decode_exr, decode_image
 
     root = Path(dataset_dir)
     person, structure = lookups(read_model(root / INSTANCES, InstanceTable))

@@ -61,10 +61,10 @@ def _label(image: np.ndarray, text: str) -> np.ndarray:
 
 def contact_sheet(root: Path, frames: list[int], seed: int, width: int = THUMB_WIDTH) -> np.ndarray:
     """The sheet as an RGB image: one row per sampled frame, columns RGB, depth, instance."""
-    from synth.render.encode import read_exr, read_png16, read_rgb
+    from s3dsg.codecs import read_depth, read_png16, read_rgb
 
     picks = sampled_frames(frames)
-    depths = [read_exr(frame_path(root, "depth", f)) for f in picks]
+    depths = [read_depth(frame_path(root, "depth", f)) for f in picks]
     valid = np.concatenate([d[d > 0] for d in depths]) if depths else np.zeros(0)
     far = float(np.percentile(valid, 99)) if len(valid) else 1.0
     palette = instance_palette(seed)
@@ -79,6 +79,6 @@ def contact_sheet(root: Path, frames: list[int], seed: int, width: int = THUMB_W
 
 def write_contact_sheet(root: Path, frames: list[int], seed: int) -> Path:
     """Write `root/contact_sheet.png` (atomically) and return its path."""
-    from synth.exports.common import encode_png
+    from s3dsg.codecs import encode_png
 
     return atomic_write_bytes(Path(root) / CONTACT_SHEET, encode_png(contact_sheet(root, frames, seed)))

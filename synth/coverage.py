@@ -144,10 +144,10 @@ def _resolve(source: Source) -> tuple[SceneRecord, Visibility | None]:
 def read_dataset(root: Path) -> tuple[SceneRecord, Visibility | None]:
     """A dataset's scene record and, if its instance masks are there, what each frame shows."""
     from s3dsg.camera import Trajectory
+    from s3dsg.codecs import read_png16
     from s3dsg.dataset import FRAME_FILES, TRAJECTORY
     from s3dsg.errors import InputError
     from s3dsg.io import read_model
-    from synth.render.encode import read_png16
 
     if not (root / "scene.json").is_file():
         raise InputError(f"{root}: no scene.json (not a composed scene or dataset)")

@@ -147,7 +147,7 @@ def frame_complete(out: Path, frame: int) -> bool:
 
 def stage_textures(stage: Path, geometry) -> dict[str, np.ndarray]:
     """The texture images a read-back stage's materials name, loaded from beside the stage."""
-    from synth.render.encode import read_rgb
+    from s3dsg.codecs import read_rgb
     from synth.render.scene import texture_name
 
     textures = {}
@@ -217,17 +217,17 @@ def write_frame(
     """Encode and write one frame's five images and, given `heads` and the pose, its head file
     (written first, so the images, which `frame_complete` checks too, come last); returns the
     seconds it took."""
-    from synth.render.encode import depth_to_mm, encode_exr_depth, encode_jpeg, encode_png16
+    from s3dsg.codecs import depth_to_mm, encode_exr, encode_jpeg, encode_png
 
     start = time.perf_counter()
     if heads is not None and camera_to_world is not None:
         observed = heads.observe(frame, camera_to_world, images.instance, images.depth)
         write_model(heads_path(out, frame), observed)
     encoded = {
-        "depth": encode_exr_depth(images.depth),
-        "depth_mm": encode_png16(depth_to_mm(images.depth)),
-        "instance": encode_png16(images.instance),
-        "semantic": encode_png16(images.semantic),
+        "depth": encode_exr({"Z": images.depth}),
+        "depth_mm": encode_png(depth_to_mm(images.depth)),
+        "instance": encode_png(images.instance),
+        "semantic": encode_png(images.semantic),
         "rgb": encode_jpeg(images.rgb),
     }
     for kind, data in encoded.items():

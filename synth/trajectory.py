@@ -32,6 +32,7 @@ import numpy as np
 from scipy import ndimage
 
 from s3dsg.camera import CameraIntrinsics, CameraPose, Trajectory
+from s3dsg.floor import NOT_BLOCKING, disk
 from s3dsg.scene import SceneRecord
 from synth.assets.procedural.structure import open_leaf_outlines
 from synth.layout import InvalidDraw
@@ -43,7 +44,6 @@ SPEED = 0.4  # m/s
 TURN_RATE = math.radians(40)  # rad/s
 PITCH = math.radians(-12)  # looking slightly down, at seated and standing people alike
 MIN_FRAMES_SEEN = 3
-NOT_BLOCKING = {"rug", "door", "window", "floor", "ceiling", "wall"}
 STRUCTURE = {"door", "window", "floor", "ceiling", "wall"}
 
 # Gaze planning.
@@ -165,8 +165,8 @@ class Grid:
         for person in record.humans:
             blocked[g.box_cells(*_footprint(person))] = True
             solid[g.box_cells(*_footprint(person))] = True
-        near_things = ndimage.binary_dilation(blocked, structure=_disk(CLEARANCE))
-        near_walls = ndimage.binary_dilation(walls | ~floor, structure=_disk(WALL_CLEARANCE))
+        near_things = ndimage.binary_dilation(blocked, structure=disk(math.ceil(CLEARANCE / CELL)))
+        near_walls = ndimage.binary_dilation(walls | ~floor, structure=disk(math.ceil(WALL_CLEARANCE / CELL)))
         g.walkable = floor & ~near_things & ~near_walls
         g.solid = solid | walls | ~floor
         g.clearance = ndimage.distance_transform_edt(~g.solid) * CELL
@@ -309,12 +309,6 @@ def door_leaf_footprints(door) -> list[tuple[float, float, float, float]]:
         world = outline @ pose[:2, :2].T + pose[:2, 3]
         out.append((*world.min(0), *world.max(0)))
     return out
-
-
-def _disk(radius_m: float) -> np.ndarray:
-    r = math.ceil(radius_m / CELL)
-    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-    return xx**2 + yy**2 <= r**2
 
 
 def _footprint(entity) -> tuple[float, float, float, float]:

@@ -22,6 +22,7 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from s3dsg.camera import CameraIntrinsics, Trajectory
+from s3dsg.codecs import decode_exr, decode_image
 from s3dsg.dataset import (
     FRAME_FILES,
     INSTANCE_CLOUD,
@@ -42,7 +43,6 @@ from s3dsg.ply import decode_ply
 from s3dsg.queries import QueriesFile
 from s3dsg.relations import RelationshipsFile
 from s3dsg.scene import SceneRecord
-from synth.exports.common import decode_exr, decode_image
 
 MAX_DEPTH_M = 20.0
 MM_TOLERANCE = 1.0  # EXR and millimetre PNG agree within 1 mm (rounding gives at most 0.5)

@@ -105,9 +105,9 @@ def read_depth(root: Path, frame: int) -> np.ndarray | None:
     """Depth in metres from the EXR, or from the millimetre PNG when the EXR is missing."""
     exr = frame_path(root, "depth", frame)
     if exr.is_file():
-        from synth.render.encode import read_exr
+        from s3dsg.codecs import read_depth
 
-        return read_exr(exr)
+        return read_depth(exr)
     png = frame_path(root, "depth_mm", frame)
     return read_png16(png).astype(np.float32) / 1000.0 if png.is_file() else None
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from s3dsg.camera import CameraIntrinsics, CameraPose, Trajectory
+from s3dsg.codecs import encode_exr, encode_jpeg, encode_png
 from s3dsg.dataset import (
     FRAME_FILES,
     HEADS,
@@ -41,8 +42,7 @@ from s3dsg.ply import CLOUD_DTYPE, encode_ply
 from s3dsg.queries import QueriesFile, Query
 from s3dsg.relations import Relation
 from s3dsg.scene import Room, SceneObject, ScenePerson, SceneRecord
-from synth.exports.common import encode_exr, encode_png, json_text
-from synth.render.encode import encode_jpeg
+from synth.exports.common import json_text
 from synth.render.heads import HeadObserver
 
 SCENE_ID = "fixture_room"

@@ -104,11 +104,11 @@ def test_rerun_skips_finished_scenes_and_finishes_the_rest(local_batch, tmp_path
 def test_summary_counts_what_the_datasets_hold(local_batch) -> None:
     import pandas as pd
 
+    from s3dsg.codecs import read_rgb
     from s3dsg.io import read_model
     from s3dsg.queries import QueriesFile
     from s3dsg.relations import RelationshipsFile
     from s3dsg.scene import SceneRecord
-    from synth.render.encode import read_rgb
 
     out, _, _ = local_batch
     table = pd.read_csv(out / "summary.csv", keep_default_na=False)

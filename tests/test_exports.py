@@ -14,8 +14,9 @@ import pytest
 import yaml
 from dataset_fixture import make_dataset
 
+from s3dsg.codecs import read_depth, read_image
 from synth.exports import EXPORTERS, export, export_dir
-from synth.exports.common import load_dataset, read_depth, read_image
+from synth.exports.common import load_dataset
 from synth.exports.solo import instance_color, unity_pose
 
 FRAMES, WIDTH, HEIGHT = 4, 64, 48
@@ -122,7 +123,7 @@ def test_solo_reads_back_with_pysolotools(dataset: Path) -> None:
 
 
 def read_depth_channel(path: Path) -> np.ndarray:
-    from synth.exports.common import decode_exr
+    from s3dsg.codecs import decode_exr
 
     return decode_exr(path.read_bytes(), "R")
 

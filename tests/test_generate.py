@@ -73,9 +73,9 @@ def _camera(root: Path):
 
 
 def _depth(root: Path, frame: int) -> np.ndarray:
-    from synth.render.encode import read_exr
+    from s3dsg.codecs import read_depth
 
-    return read_exr(frame_path(root, "depth", frame))
+    return read_depth(frame_path(root, "depth", frame))
 
 
 def back_project(depth: np.ndarray, k: np.ndarray, pose: np.ndarray, mask: np.ndarray | None = None):
@@ -109,7 +109,7 @@ def test_layout_and_manifest(dataset):
 
 
 def test_depth_exr_and_png_agree(dataset):
-    from synth.render.encode import read_png16
+    from s3dsg.codecs import read_png16
 
     for frame in (0, FRAMES // 2):
         depth = _depth(dataset, frame)
@@ -120,7 +120,7 @@ def test_depth_exr_and_png_agree(dataset):
 
 
 def test_semantic_follows_instance(dataset):
-    from synth.render.encode import read_png16
+    from s3dsg.codecs import read_png16
 
     table = read_model(dataset / "ids/instances.json", InstanceTable)
     classes = read_model(dataset / "ids/semantic_classes.json", SemanticClasses)
@@ -203,8 +203,8 @@ def test_masks_lie_on_their_entities(dataset):
     """Pixels of each visible instance back-project onto that entity's ground-truth cloud."""
     from scipy.spatial import cKDTree
 
+    from s3dsg.codecs import read_png16
     from s3dsg.ply import read_ply
-    from synth.render.encode import read_png16
 
     k, poses = _camera(dataset)
     table = {
@@ -292,9 +292,9 @@ def test_contiguous_chunks():
 
 def test_render_an_edited_stage(dataset, tmp_path, config):
     """`scene_path` renders a USD stage (here the dataset's own, unedited): same views, still faces."""
+    from s3dsg.codecs import read_png16
     from s3dsg.scene import SceneRecord
     from synth.generate import generate
-    from synth.render.encode import read_png16
 
     result = generate(config, SEED, tmp_path, formats=[], progress=False, scene_path=dataset / "scene.usda")
     assert result.complete and result.rendered == FRAMES

@@ -20,13 +20,13 @@ from pipeline.dataset import RobotDataset
 from pipeline.detections import make_detector
 from pipeline.detections.conceptgraphs import ConceptGraphsDetector
 from pipeline.heads import make_head_source
-from pipeline.heads.base import HeadObservation, HeadObservationsFile
 from pipeline.heads.oracle import perturb
 from pipeline.mapping.conceptgraphs_import import import_conceptgraphs_map
 from pipeline.mapping.objectmap import ObjectMap, node_cloud
 from pipeline.safe_pickle import StandIn, config_value, load_pickle_gz, loads
 from s3dsg.camera import CameraIntrinsics
 from s3dsg.errors import InputError
+from s3dsg.heads import HeadObservation, HeadObservationsFile
 from s3dsg.io import read_model, write_model
 from s3dsg.scene import SceneRecord
 from synth.render.heads import HEAD_RADIUS_M, HeadObserver, head_frame_world, sphere_box, sphere_visibility

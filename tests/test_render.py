@@ -96,33 +96,33 @@ def test_masks_and_semantic_classes(box_frame):
 
 
 def test_encoders_round_trip(tmp_path, box_frame):
-    from synth.render.encode import (
+    from s3dsg.codecs import (
         depth_to_mm,
-        encode_exr_depth,
+        encode_exr,
         encode_jpeg,
-        encode_png16,
-        read_exr,
+        encode_png,
+        read_depth,
         read_png16,
         read_rgb,
     )
 
     images, _, _ = box_frame
-    (tmp_path / "d.exr").write_bytes(encode_exr_depth(images.depth))
-    (tmp_path / "d.png").write_bytes(encode_png16(depth_to_mm(images.depth)))
-    (tmp_path / "i.png").write_bytes(encode_png16(images.instance))
+    (tmp_path / "d.exr").write_bytes(encode_exr({"Z": images.depth}))
+    (tmp_path / "d.png").write_bytes(encode_png(depth_to_mm(images.depth)))
+    (tmp_path / "i.png").write_bytes(encode_png(images.instance))
     (tmp_path / "c.jpg").write_bytes(encode_jpeg(images.rgb))
-    depth = read_exr(tmp_path / "d.exr")
+    depth = read_depth(tmp_path / "d.exr")
     np.testing.assert_array_equal(depth, images.depth)
     mm = read_png16(tmp_path / "d.png")
     assert mm[60, 80] == 2000
     assert np.abs(mm.astype(float) - depth * 1000.0).max() <= 0.5
     np.testing.assert_array_equal(read_png16(tmp_path / "i.png"), images.instance)
     assert np.abs(read_rgb(tmp_path / "c.jpg").astype(int) - images.rgb).mean() < 3
-    assert encode_exr_depth(images.depth) == encode_exr_depth(images.depth.copy())
+    assert encode_exr({"Z": images.depth}) == encode_exr({"Z": images.depth.copy()})
 
 
 def test_depth_mm_clips_far_and_keeps_no_surface():
-    from synth.render.encode import depth_to_mm
+    from s3dsg.codecs import depth_to_mm
 
     mm = depth_to_mm(np.array([[0.0, 1.2344, 65.535, 70.0]], np.float32))
     assert mm.dtype == np.uint16

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from dataset_fixture import make_dataset
 
+from s3dsg.codecs import encode_exr, encode_png, read_depth, read_image
 from s3dsg.dataset import frame_path
 from synth.exports import export
-from synth.exports.common import encode_exr, encode_png, read_depth, read_image
 from synth.validate import reprojection_error, validate_dataset
 
 

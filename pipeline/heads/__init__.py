@@ -7,7 +7,8 @@ seeded Gaussian angular noise; `file` reads the same format from any external es
 
 from __future__ import annotations
 
-from pipeline.heads.base import HeadObservation, HeadObservationsFile, HeadSource
+from pipeline.heads.base import HeadSource
+from s3dsg.heads import HeadObservation, HeadObservationsFile
 
 HEAD_SOURCES: dict[str, str] = {
     "oracle": "pipeline.heads.oracle:OracleHeads",

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.heads.base import HeadObservation, HeadObservationsFile
 from s3dsg.errors import InputError
+from s3dsg.heads import HeadObservation, HeadObservationsFile
 from s3dsg.io import read_model
 
 FILE_NAME = "{frame:06d}.json"

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.heads.base import HeadObservation
 from pipeline.heads.file import read_heads_file
 from s3dsg.errors import InputError
+from s3dsg.heads import HeadObservation
 
 
 def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:

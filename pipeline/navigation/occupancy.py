@@ -9,7 +9,6 @@ a free cell of `inflated` keeps its whole body clear.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,12 +16,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from s3dsg.errors import InputError
+from s3dsg.floor import NOT_BLOCKING, disk
 from s3dsg.geometry import Box3D
 from s3dsg.graph import SocialSceneGraph
 from s3dsg.scene import SceneRecord
-
-# Classes that never block a robot on the floor: flat on it, above it, or an open door leaf.
-NOT_BLOCKING = frozenset({"rug", "floor", "ceiling", "wall", "door", "window"})
 
 
 class OccupancyConfig(BaseModel):
@@ -107,13 +104,6 @@ class OccupancyGrid:
         return None
 
 
-def disk(radius_m: float, resolution: float) -> np.ndarray:
-    """A disk structuring element of `radius_m`, in cells."""
-    r = math.ceil(radius_m / resolution - 1e-9)
-    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-    return (xx**2 + yy**2) * resolution**2 <= radius_m**2 + 1e-12
-
-
 def _grid(
     lo: np.ndarray, hi: np.ndarray, config: OccupancyConfig
 ) -> tuple[tuple[float, float], tuple[int, int]]:
@@ -129,7 +119,7 @@ def inflate(blocked: np.ndarray, radius: float, resolution: float) -> np.ndarray
     if radius <= 0:
         return blocked.copy()
     # Cells beyond the grid border count as blocked too.
-    return ndimage.binary_dilation(blocked, structure=disk(radius, resolution), border_value=1)
+    return ndimage.binary_dilation(blocked, structure=disk(radius / resolution), border_value=1)
 
 
 def from_points(
@@ -155,7 +145,7 @@ def from_points(
     i, j, _ = grid.cells(points[floor, :2])
     known[i, j] = True
     if config.fill_gaps > 0:
-        known = ndimage.binary_closing(known, structure=disk(config.fill_gaps / 2, config.resolution))
+        known = ndimage.binary_closing(known, structure=disk(config.fill_gaps / 2 / config.resolution))
     occupied = np.zeros(shape, bool)
     i, j, _ = grid.cells(points[obstacle, :2])
     occupied[i, j] = True

@@ -68,7 +68,7 @@ def estimate_head_pose(
     """Head centre from the depth inside the head box (the paper's two-stage strategy), rotation
     from the observation; falls back to the observation's own centre where depth has nothing."""
     x0, y0, x1, y1 = (round(v) for v in observation.box)
-    x1, y1 = x1 + 1, y1 + 1  # head boxes are inclusive (pipeline.heads.base)
+    x1, y1 = x1 + 1, y1 + 1  # head boxes are inclusive (s3dsg.heads)
     h, w = depth.shape
     x0, x1, y0, y1 = max(0, x0), min(w, x1), max(0, y0), min(h, y1)
     patch = depth[y0:y1, x0:x1]

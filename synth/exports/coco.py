@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from synth.exports.common import Dataset, Writer, instance_masks, load_dataset, mask_box, read_image
+from s3dsg.codecs import read_image
+from synth.exports.common import Dataset, Writer, instance_masks, load_dataset, mask_box
 
 FIXED_DATE = "1970-01-01T00:00:00"  # COCO wants a date; a fixed one keeps the bytes deterministic
 

@@ -1,5 +1,7 @@
 """Readers of the native dataset layout (docs/dataset-format.md) and writers the exporters share.
 
+The frame codecs are the core's (`s3dsg.codecs`).
+
 Everything written here is atomic (`s3dsg.io.atomic_write_bytes`) and byte-deterministic:
 JSON with sorted keys, no timestamps, gzip without a modification time. OpenCV and OpenEXR
 are imported inside the functions that use them, so importing the registry stays cheap.
@@ -105,76 +107,6 @@ def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
     """Inclusive pixel bounds (x_min, y_min, x_max, y_max) of a non-empty mask."""
     cols, rows = np.flatnonzero(mask.any(axis=0)), np.flatnonzero(mask.any(axis=1))
     return int(cols[0]), int(rows[0]), int(cols[-1]), int(rows[-1])
-
-
-# -- decoding ----------------------------------------------------------------------------
-
-
-def decode_image(data: bytes, what: str = "image", rgb: bool = True) -> np.ndarray:
-    """Decode PNG/JPEG bytes unchanged (uint8 or uint16; colour as RGB(A) unless not `rgb`).
-
-    Raises ValueError when the bytes do not decode.
-    """
-    import cv2
-
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
-    if image is None:
-        raise ValueError(f"not a decodable {what}")
-    if image.ndim == 3 and rgb:
-        image = image[..., [2, 1, 0, 3][: image.shape[2]]] if image.shape[2] >= 3 else image
-    return np.ascontiguousarray(image)
-
-
-def read_image(path: Path) -> np.ndarray:
-    return decode_image(Path(path).read_bytes(), Path(path).suffix.lstrip(".").upper() or "image")
-
-
-def decode_exr(data: bytes, channel: str | None = "Z") -> np.ndarray:
-    """One channel of an EXR file's bytes (None: its first) as float32; raises ValueError when it
-    does not decode."""
-    import OpenEXR
-
-    try:
-        with OpenEXR.File(io.BytesIO(data), separate_channels=True) as exr:
-            channels = exr.channels()
-            if channel is None:
-                channel = next(iter(channels), None)
-            if channel not in channels:
-                raise ValueError(f"EXR has no channel {channel!r} (has {sorted(channels)})")
-            return np.array(channels[channel].pixels, dtype=np.float32)
-    except (RuntimeError, ValueError, OSError) as exc:
-        raise ValueError(f"not a decodable EXR: {exc}") from None
-
-
-def read_depth(path: Path) -> np.ndarray:
-    return decode_exr(Path(path).read_bytes())
-
-
-# -- encoding and writing ----------------------------------------------------------------
-
-
-def encode_png(image: np.ndarray) -> bytes:
-    """PNG bytes of an HxW (uint8/uint16) or HxWx3/4 RGB(A) uint8 image."""
-    import cv2
-
-    if image.ndim == 3:  # OpenCV stores BGR(A)
-        order = [2, 1, 0, 3][: image.shape[2]]
-        image = image[..., order]
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image))
-    if not ok:
-        raise RuntimeError("PNG encoding failed")
-    return buf.tobytes()
-
-
-def encode_exr(channels: dict[str, np.ndarray]) -> bytes:
-    """EXR bytes of float32 channels, ZIP compression, scanlines (no timestamps in the header)."""
-    import OpenEXR
-
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    data = {name: np.ascontiguousarray(a, dtype=np.float32) for name, a in channels.items()}
-    stream = io.BytesIO()
-    OpenEXR.File(header, data).write(stream)
-    return stream.getvalue()
 
 
 def json_text(data: Any, compact: bool = False) -> str:

@@ -22,17 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
+from s3dsg.codecs import encode_png, read_depth, read_image
 from synth.exports.common import (
     Dataset,
     Writer,
-    encode_png,
     gzip_bytes,
     instance_masks,
     load_dataset,
     mask_box,
     portable_pickle,
-    read_depth,
-    read_image,
 )
 
 PNG_DEPTH_SCALE = 6553.5

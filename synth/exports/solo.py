@@ -23,17 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from synth.exports.common import (
-    Dataset,
-    Writer,
-    encode_exr,
-    encode_png,
-    instance_masks,
-    load_dataset,
-    mask_box,
-    read_depth,
-    read_image,
-)
+from s3dsg.codecs import encode_exr, encode_png, read_depth, read_image
+from synth.exports.common import Dataset, Writer, instance_masks, load_dataset, mask_box
 
 SENSOR = "camera"
 RGB_TYPE = "type.unity.com/unity.solo.RGBCamera"

@@ -2,7 +2,7 @@
 
 Each head comes from the person's track in the scene record (`head_position`, the point between
 the eyes, and `gaze_direction`, where the head faces; world, Z up) and is written in the camera
-frame of that frame's pose (OpenCV axes), in the format of `pipeline.heads.base`:
+frame of that frame's pose (OpenCV axes), in the format of `s3dsg.heads`:
 
 - `center`: the point between the eyes; the head frame's origin.
 - `rotation`: head-to-camera. The head frame is a camera at the eyes: +Z = gaze, +X = the
@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from pipeline.heads.base import HeadObservation, HeadObservationsFile
 from s3dsg.camera import CameraIntrinsics
+from s3dsg.heads import HeadObservation, HeadObservationsFile
 from s3dsg.scene import SceneRecord
 
 HEAD_RADIUS_M = 0.11  # a sphere about an adult head's size (~20 cm wide, ~23 cm tall)
