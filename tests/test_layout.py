@@ -152,4 +152,3 @@ def test_no_job_imports_another() -> None:
             if top in JOBS and top != job:
                 offenders.append(f"{path.relative_to(ROOT)}:{line} imports {name}")
     assert offenders == []
-
