@@ -7,7 +7,7 @@ setup:
 test: setup
 	@.venv/bin/ruff check .
 	@.venv/bin/ruff format --check .
-	@.venv/bin/python -m pytest -q
+	@.venv/bin/python -m pytest -q --durations=15
 
 demo: setup
 	@bash scripts/demo.sh
