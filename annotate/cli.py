@@ -20,7 +20,7 @@ def app() -> None:
 
 def open_store(db: Path, must_exist: bool = True):
     """The label database; commands that only read refuse a path that holds none."""
-    from annotate.store import LabelStore
+    from annotate.db.store import LabelStore
     from s3dsg.errors import InputError
 
     if must_exist and not db.is_file():
@@ -58,7 +58,7 @@ def add_annotators(db: Path, names: tuple[str, ...], tokens_out: Path | None) ->
 @click.option("--port", default=8080, show_default=True, type=click.IntRange(1, 65535), help="Port.")
 def serve(dataset: Path, db: Path, host: str, port: int) -> None:
     """Serve the browser annotator for the scene in DATASET (native layout)."""
-    from annotate.scene import load_scene
+    from annotate.annotation_scene import load_scene
     from s3dsg.errors import InputError
 
     store = open_store(db, must_exist=False)
@@ -91,7 +91,7 @@ def serve(dataset: Path, db: Path, host: str, port: int) -> None:
 @click.option("--scene", "scene_id", help="Which scene, when the database holds several.")
 def aggregate_labels(db: Path, out: Path, min_agree: int, scene_id: str | None) -> None:
     """Keep the relations at least MIN-AGREE annotators gave, in the generator's relationships.json format."""
-    from annotate.aggregate import aggregate
+    from annotate.analysis.aggregate import aggregate
     from s3dsg.io import write_model
 
     store = open_store(db)
@@ -115,7 +115,7 @@ def aggregate_labels(db: Path, out: Path, min_agree: int, scene_id: str | None) 
 @click.option("--scene", "scene_id", help="Only this scene.")
 def agreement_stats(db: Path, min_agree: int, heatmap: Path | None, scene_id: str | None) -> None:
     """Krippendorff's alpha, Fleiss' kappa, pairwise and consensus agreement."""
-    from annotate.agreement import agreement, save_heatmap
+    from annotate.analysis.agreement import agreement, save_heatmap
 
     store = open_store(db)
     if scene_id is not None:
@@ -134,8 +134,8 @@ def agreement_stats(db: Path, min_agree: int, heatmap: Path | None, scene_id: st
 @click.option("--audit", is_flag=True, help="Every event (adds, edits, deletes, undos), not the live labels.")
 def export_labels(db: Path, out: Path, fmt: str | None, audit: bool) -> None:
     """Write the raw labels (or the audit trail) as JSON Lines or CSV."""
-    from annotate.export import export_rows
-    from annotate.store import Event, Label
+    from annotate.db.export import export_rows
+    from annotate.db.store import Event, Label
     from s3dsg.errors import InputError
 
     fmt = fmt or out.suffix.lstrip(".").lower()
@@ -155,7 +155,7 @@ def export_labels(db: Path, out: Path, fmt: str | None, audit: bool) -> None:
 @click.option("--noise", default=0.0, show_default=True, type=click.FloatRange(0.0, 1.0), help="Error rate.")
 def simulate_annotators(dataset: Path, db: Path, annotators: int, seed: int, noise: float) -> None:
     """Label DATASET's ground truth with simulated annotators, through the same store as the web app."""
-    from annotate.scene import load_scene
+    from annotate.annotation_scene import load_scene
     from annotate.simulate import simulate
 
     report = simulate(open_store(db, must_exist=False), load_scene(dataset, with_points=False),
@@ -186,7 +186,7 @@ def progress(db: Path) -> None:
 )
 def standardize_labels(labels: Path, out: Path) -> None:
     """Canonicalise each phrase in LABELS (JSON Lines of annotator, scene, subject, object, phrase)."""
-    from annotate.labels import read_labels, standardize, write_labels
+    from annotate.analysis.labels import read_labels, standardize, write_labels
 
     result = standardize(read_labels(labels))
     write_labels(out, result)

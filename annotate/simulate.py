@@ -31,8 +31,8 @@ from typing import Literal
 import numpy as np
 from lemminflect import getInflection
 
-from annotate.scene import AnnotationScene, SceneEntity
-from annotate.store import Annotator, DuplicateLabel, LabelStore
+from annotate.annotation_scene import AnnotationScene, SceneEntity
+from annotate.db.store import Annotator, DuplicateLabel, LabelStore
 from s3dsg.errors import InputError
 from s3dsg.frames.canonicalize import canonicalize
 from s3dsg.frames.inventory import BENCHMARK_FRAMES, Frame, default_inventory

@@ -35,8 +35,8 @@ def compose_home(out: Path, seed: int) -> Path:
 
 
 def time_in_process(db: Path, repeats: int) -> list[float]:
-    from annotate.aggregate import aggregate
-    from annotate.store import LabelStore
+    from annotate.analysis.aggregate import aggregate
+    from annotate.db.store import LabelStore
 
     times = []
     for _ in range(repeats):
@@ -61,9 +61,9 @@ def time_cli(db: Path, out: Path, repeats: int) -> list[float]:
 
 def label_densely(db: Path, folder: Path, seed: int) -> int:
     """Every annotator labels every (person, target) pair with a random benchmark phrase."""
-    from annotate.scene import load_scene
+    from annotate.annotation_scene import load_scene
+    from annotate.db.store import LabelStore
     from annotate.simulate import paraphrases
-    from annotate.store import LabelStore
 
     store, scene = LabelStore(db), load_scene(folder, with_points=False)
     store.register_scene(scene)
@@ -101,9 +101,9 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    from annotate.scene import load_scene
+    from annotate.annotation_scene import load_scene
+    from annotate.db.store import LabelStore
     from annotate.simulate import simulate
-    from annotate.store import LabelStore
 
     print(f"machine: {cpu_name()}, {os.cpu_count()} CPUs, Python {platform.python_version()}")
     with tempfile.TemporaryDirectory() as tmp:

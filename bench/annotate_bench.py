@@ -3,7 +3,7 @@
 Run: .venv/bin/python bench/annotate_bench.py [--clients 9] [--adds 12] [--playing 3] [--think-ms 0]
 
 The server runs in its own process (as in use); nine real websocket clients speaking viser's
-protocol (`annotate.app.probe`) connect, each logs in as a different annotator and labels one
+protocol (`tests/viser_probe.py`) connect, each logs in as a different annotator and labels one
 person. Each add is timed from the client sending its "Add" click to the updated relation
 list (the row with the new phrase) arriving back at that client. `--playing` clients play the
 robot's video (5 fps image updates) meanwhile. By default every client adds back to back,
@@ -27,8 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from annotate.scene import AnnotationScene, SceneEntity
+from annotate.annotation_scene import AnnotationScene, SceneEntity
 from s3dsg.geometry import Box3D
+
+# the websocket client (`viser_probe`) lives with the tests
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 OBJECTS = ["sofa", "table", "chair", "chair", "chair", "chair", "tv", "bed", "lamp", "shelf", "plant", "desk",
            "laptop", "book", "cup", "fridge"]  # fmt: skip
@@ -90,7 +93,7 @@ def write_frames(root: Path, frames: int) -> None:
 def serve(root: Path, db: Path, port: int, frames: int) -> None:
     """The server process."""
     from annotate.app import serve_annotator
-    from annotate.store import LabelStore
+    from annotate.db.store import LabelStore
 
     serve_annotator(synthetic_scene(root, frames), LabelStore(db), port=port, block=True)
 
@@ -98,7 +101,7 @@ def serve(root: Path, db: Path, port: int, frames: int) -> None:
 async def annotator(url: str, name: str, token: str, person: str, targets: list[str], adds: int,
                     play: bool, think: float, start: asyncio.Barrier) -> list[float]:  # fmt: skip
     """One annotator's client: log in, choose a person, then time `adds` additions."""
-    from annotate.app.probe import ProbeClient
+    from viser_probe import ProbeClient
 
     c = ProbeClient(url)
     await c.connect()
@@ -178,7 +181,7 @@ def main() -> None:
         serve(Path(args.serve[0]), Path(args.serve[1]), int(args.serve[2]), args.frames)
         return
 
-    from annotate.store import LabelStore
+    from annotate.db.store import LabelStore
 
     with tempfile.TemporaryDirectory() as tmp:
         root, db = Path(tmp) / "scene", Path(tmp) / "labels.sqlite"

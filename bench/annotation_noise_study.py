@@ -82,10 +82,10 @@ def compose_scenes(out: Path, n: int, preset: str) -> list[Path]:
 
 def run_one(folders: list[Path], noise: float, seed: int, db: Path) -> dict[int, Counts]:
     """Simulate and aggregate every scene in one database; counts per threshold."""
-    from annotate.aggregate import aggregate
-    from annotate.scene import load_scene
+    from annotate.analysis.aggregate import aggregate
+    from annotate.annotation_scene import load_scene
+    from annotate.db.store import LabelStore
     from annotate.simulate import simulate
-    from annotate.store import LabelStore
 
     scenes = [load_scene(f, with_points=False) for f in folders]
     store = LabelStore(db)

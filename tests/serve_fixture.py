@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the viewer's tests use this module too, without the annotation job
     from annotate.app import AnnotatorServer
-    from annotate.store import LabelStore
+    from annotate.db.store import LabelStore
 
 
 def free_port() -> int:
@@ -31,9 +31,9 @@ def serve_fixture_scene(tmp_path: Path) -> tuple[AnnotatorServer, LabelStore, di
     """The fixture dataset served to two annotators, alice and bob; returns their tokens."""
     from dataset_fixture import make_dataset
 
+    from annotate.annotation_scene import load_scene
     from annotate.app import serve_annotator
-    from annotate.scene import load_scene
-    from annotate.store import LabelStore
+    from annotate.db.store import LabelStore
 
     scene = load_scene(make_dataset(tmp_path / "dataset"))
     store = LabelStore(tmp_path / "labels.sqlite")

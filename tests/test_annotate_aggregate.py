@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from annotate.aggregate import aggregate, most_common_phrase
-from annotate.labels import RawLabel
-from annotate.scene import SceneEntities, SceneEntity
+from annotate.analysis.aggregate import aggregate, most_common_phrase
+from annotate.analysis.labels import RawLabel
+from annotate.annotation_scene import SceneEntities, SceneEntity
 from s3dsg.errors import InputError
 from s3dsg.geometry import Box3D
 from s3dsg.relations import RelationshipsFile

@@ -10,8 +10,8 @@ import pytest
 from PIL import Image
 from statsmodels.stats.inter_rater import aggregate_raters, fleiss_kappa
 
-from annotate.agreement import agreement, save_heatmap
-from annotate.labels import RawLabel
+from annotate.analysis.agreement import agreement, save_heatmap
+from annotate.analysis.labels import RawLabel
 from s3dsg.errors import InputError
 
 nan = np.nan

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from dataset_fixture import make_dataset
 from serve_fixture import free_port, serve_fixture_scene, wait_until
+from viser_probe import BackgroundLoop, ProbeClient
 
+from annotate.annotation_scene import AnnotationScene, SceneEntity, load_scene
 from annotate.app import AnnotatorServer, Session, serve_annotator
-from annotate.app.probe import BackgroundLoop, ProbeClient
 from annotate.app.server import ceiling_mask
 from annotate.app.session import STORAGE_KEY
-from annotate.scene import AnnotationScene, SceneEntity, load_scene
-from annotate.store import LabelStore
+from annotate.db.store import LabelStore
 from s3dsg.frames.canonicalize import MAX_PHRASE_CHARS
 from s3dsg.geometry import Box3D
 

@@ -11,7 +11,7 @@ import pytest
 from dataset_fixture import make_dataset
 from PIL import Image
 
-from annotate.store import LabelStore
+from annotate.db.store import LabelStore
 from s3dsg.cli import run
 from s3dsg.io import read_model
 from s3dsg.relations import RelationshipsFile

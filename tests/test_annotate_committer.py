@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from annotate.committer import GroupCommitter
+from annotate.db.committer import GroupCommitter
 
 
 def connector(path: Path):

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from annotate.labels import read_labels, standardize, write_labels
+from annotate.analysis.labels import read_labels, standardize, write_labels
 from s3dsg.cli import run
 from s3dsg.errors import InputError
 

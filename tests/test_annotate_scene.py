@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from dataset_fixture import make_dataset
 
-from annotate.scene import kind_of, load_scene
+from annotate.annotation_scene import kind_of, load_scene
 from s3dsg.errors import InputError
 
 

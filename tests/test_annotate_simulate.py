@@ -8,11 +8,11 @@ from pathlib import Path
 import pytest
 from dataset_fixture import make_dataset
 
-from annotate import store as store_module
-from annotate.aggregate import aggregate
-from annotate.scene import AnnotationScene, load_scene
+from annotate.analysis.aggregate import aggregate
+from annotate.annotation_scene import AnnotationScene, load_scene
+from annotate.db import store as store_module
+from annotate.db.store import LabelStore
 from annotate.simulate import ERROR_TYPES, annotator_names, paraphrases, simulate
-from annotate.store import LabelStore
 from s3dsg.errors import InputError
 from s3dsg.frames.canonicalize import canonicalize
 from s3dsg.frames.inventory import BENCHMARK_FRAMES, default_inventory

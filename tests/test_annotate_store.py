@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from dataset_fixture import make_dataset
 
-from annotate.scene import load_scene
-from annotate.store import Annotator, AuthError, LabelStore
+from annotate.annotation_scene import load_scene
+from annotate.db.store import Annotator, AuthError, LabelStore
 from s3dsg.errors import InputError
 
 SCENE = "fixture_room"
@@ -183,7 +183,7 @@ def test_one_label_raced_from_nine_threads_is_written_once(store):
 
 KILLED_WRITER = """
 import os, sys
-from annotate.store import LabelStore
+from annotate.db.store import LabelStore
 store = LabelStore(sys.argv[1])
 who = store.authenticate("ana", sys.argv[2])
 for i, target in enumerate(["sofa_1", "table_1"]):

@@ -350,9 +350,9 @@ def test_benchmark_bad_input(tmp_path: Path, capsys) -> None:
 
 
 def test_annotated_ground_truth_from_annotate_aggregate(tmp_path: Path, capsys) -> None:
-    from annotate.aggregate import aggregate
-    from annotate.labels import RawLabel
-    from annotate.scene import SceneEntities, SceneEntity
+    from annotate.analysis.aggregate import aggregate
+    from annotate.analysis.labels import RawLabel
+    from annotate.annotation_scene import SceneEntities, SceneEntity
     from s3dsg.geometry import Box3D
     from s3dsg.io import write_model
 

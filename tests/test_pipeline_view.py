@@ -292,7 +292,7 @@ def test_bad_input_is_one_line_exit_2(hand, tmp_path: Path, capsys) -> None:
 
 
 def test_server_binds_loopback_and_answers_a_client(hand) -> None:
-    from annotate.app.probe import BackgroundLoop, ProbeClient
+    from viser_probe import BackgroundLoop, ProbeClient
 
     run, gt = hand
     viewer = serve_run(run, gt=gt, port=free_port(), block=False)

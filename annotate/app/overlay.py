@@ -8,8 +8,8 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
+from annotate.annotation_scene import AnnotationScene, SceneEntity
 from annotate.app.video import Video
-from annotate.scene import AnnotationScene, SceneEntity
 
 PERSON_HIGHLIGHT = (255, 215, 0)
 TARGET_HIGHLIGHT = (0, 200, 255)

@@ -17,11 +17,11 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import viser
 
+from annotate.annotation_scene import AnnotationScene, SceneEntity
 from annotate.app.overlay import wxyz
 from annotate.app.session import Session
 from annotate.app.video import Video
-from annotate.scene import AnnotationScene, SceneEntity
-from annotate.store import LabelStore
+from annotate.db.store import LabelStore
 from s3dsg.geometry import Box3D
 from s3dsg.serving import (
     serve_until_interrupted,  # at import: Ctrl-C right after the URL prints must land in its try

@@ -18,12 +18,12 @@ from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 import viser
 
+from annotate.annotation_scene import SceneEntity
 from annotate.app import text
 from annotate.app.overlay import Overlay
 from annotate.app.page import Page
 from annotate.app.video import Player
-from annotate.scene import SceneEntity
-from annotate.store import Annotator, AuthError, Label
+from annotate.db.store import Annotator, AuthError, Label
 from s3dsg.errors import InputError
 from s3dsg.frames.canonicalize import Canonical
 

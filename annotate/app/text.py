@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from annotate.scene import SceneEntity
-from annotate.store import Label
+from annotate.annotation_scene import SceneEntity
+from annotate.db.store import Label
 from s3dsg.frames.canonicalize import Canonical
 
 NO_TARGET = "(none chosen)"

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from annotate.aggregate import DEFAULT_MIN_AGREE, Candidate, LabelLike, Tally, tally
+from annotate.analysis.aggregate import DEFAULT_MIN_AGREE, Candidate, LabelLike, Tally, tally
 from s3dsg.errors import InputError
 from s3dsg.frames.canonicalize import Canonicalizer
 from s3dsg.io import atomic_write_bytes

@@ -2,7 +2,7 @@
 
 Every add, edit, delete and undo appends an event; a label's state is its latest event, a
 delete is a soft delete, and the events are the audit trail. Writes run on one writer thread
-(`annotate.committer`), each in its own savepoint of a `BEGIN IMMEDIATE` transaction shared
+(`annotate.db.committer`), each in its own savepoint of a `BEGIN IMMEDIATE` transaction shared
 with whatever else is waiting, so the duplicate check and the insert are one step and nine
 annotators writing at once neither lose nor double a label nor wait for nine commits. Reads
 use a connection per thread. Other processes wait for one another through a busy timeout.
@@ -28,8 +28,8 @@ from typing import Annotated, TypeVar
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
-from annotate.committer import GroupCommitter
-from annotate.scene import AnnotationScene, SceneEntities
+from annotate.annotation_scene import AnnotationScene, SceneEntities
+from annotate.db.committer import GroupCommitter
 from s3dsg.entities import EntityId
 from s3dsg.errors import InputError
 from s3dsg.frames.canonicalize import MAX_PHRASE_CHARS, Canonicalizer, default_canonicalizer

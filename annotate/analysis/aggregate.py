@@ -19,7 +19,7 @@ from typing import Protocol
 
 from pydantic import ValidationError
 
-from annotate.scene import SceneEntities, SceneEntity, kind_of
+from annotate.annotation_scene import SceneEntities, SceneEntity, kind_of
 from s3dsg.errors import InputError
 from s3dsg.frames.canonicalize import Canonicalizer, default_canonicalizer
 from s3dsg.io import describe_validation_error
@@ -33,7 +33,7 @@ Candidate = tuple[str, str, str, str]  # (scene, subject, object, frame)
 
 
 class LabelLike(Protocol):
-    """Anything with a label's five fields, e.g. `annotate.labels.RawLabel`."""
+    """Anything with a label's five fields, e.g. `annotate.analysis.labels.RawLabel`."""
 
     @property
     def annotator(self) -> str: ...
