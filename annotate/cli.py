@@ -8,8 +8,20 @@ from pathlib import Path
 
 import click
 
+from s3dsg.cli.options import seed_option
+
+# Options of several commands: one declaration, one help text each.
 DB = click.option(
     "--db", "db", required=True, type=click.Path(path_type=Path, dir_okay=False), help="The label database."
+)
+OUT = click.option("--out", required=True, type=click.Path(path_type=Path, dir_okay=False),
+                   help="The file to write.")  # fmt: skip
+MIN_AGREE = click.option(
+    "--min-agree", default=5, show_default=True, type=click.IntRange(1),
+    help="Annotators who must agree for a relation to be kept.",
+)  # fmt: skip
+SCENE = click.option(
+    "--scene", "scene_id", help="Only this scene (aggregate needs it where the database holds several)."
 )
 
 
@@ -82,13 +94,9 @@ def serve(dataset: Path, db: Path, host: str, port: int) -> None:
 
 @app.command("aggregate")
 @DB
-@click.option(
-    "--out", required=True, type=click.Path(path_type=Path, dir_okay=False), help="relationships.json"
-)
-@click.option(
-    "--min-agree", default=5, show_default=True, type=click.IntRange(1), help="Annotators who must agree."
-)
-@click.option("--scene", "scene_id", help="Which scene, when the database holds several.")
+@OUT
+@MIN_AGREE
+@SCENE
 def aggregate_labels(db: Path, out: Path, min_agree: int, scene_id: str | None) -> None:
     """Keep the relations at least MIN-AGREE annotators gave, in the generator's relationships.json format."""
     from annotate.analysis.aggregate import aggregate
@@ -106,13 +114,13 @@ def aggregate_labels(db: Path, out: Path, min_agree: int, scene_id: str | None) 
 
 @app.command("agreement")
 @DB
-@click.option("--min-agree", default=5, show_default=True, type=click.IntRange(1), help="The consensus rule.")
+@MIN_AGREE
 @click.option(
     "--heatmap",
     type=click.Path(path_type=Path, dir_okay=False),
     help="Where to save the pairwise heat map (default: next to the database).",
 )
-@click.option("--scene", "scene_id", help="Only this scene.")
+@SCENE
 def agreement_stats(db: Path, min_agree: int, heatmap: Path | None, scene_id: str | None) -> None:
     """Krippendorff's alpha, Fleiss' kappa, pairwise and consensus agreement."""
     from annotate.analysis.agreement import agreement, save_heatmap
@@ -129,7 +137,7 @@ def agreement_stats(db: Path, min_agree: int, heatmap: Path | None, scene_id: st
 
 @app.command("export")
 @DB
-@click.option("--out", required=True, type=click.Path(path_type=Path, dir_okay=False), help="Output file.")
+@OUT
 @click.option("--format", "fmt", type=click.Choice(["jsonl", "csv"]), help="Default: from --out's suffix.")
 @click.option("--audit", is_flag=True, help="Every event (adds, edits, deletes, undos), not the live labels.")
 def export_labels(db: Path, out: Path, fmt: str | None, audit: bool) -> None:
@@ -151,7 +159,7 @@ def export_labels(db: Path, out: Path, fmt: str | None, audit: bool) -> None:
 @click.argument("dataset", type=click.Path(path_type=Path, file_okay=False))
 @DB
 @click.option("--annotators", default=9, show_default=True, type=click.IntRange(1, 99), help="How many.")
-@click.option("--seed", required=True, type=int, help="The one seed of every simulated choice.")
+@seed_option("The one seed of every simulated choice.", required=True)
 @click.option("--noise", default=0.0, show_default=True, type=click.FloatRange(0.0, 1.0), help="Error rate.")
 def simulate_annotators(dataset: Path, db: Path, annotators: int, seed: int, noise: float) -> None:
     """Label DATASET's ground truth with simulated annotators, through the same store as the web app."""
@@ -178,12 +186,7 @@ def progress(db: Path) -> None:
 
 @app.command("standardize")
 @click.argument("labels", type=click.Path(path_type=Path))
-@click.option(
-    "--out",
-    required=True,
-    type=click.Path(path_type=Path),
-    help="Where to write the labels with frames.",
-)
+@OUT
 def standardize_labels(labels: Path, out: Path) -> None:
     """Canonicalise each phrase in LABELS (JSON Lines of annotator, scene, subject, object, phrase)."""
     from annotate.analysis.labels import read_labels, standardize, write_labels
