@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import threading
-import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
@@ -82,17 +81,6 @@ class AnnotatorServer:
     def session(self, client_id: int) -> Session | None:
         with self._sessions_lock:
             return self.sessions.get(client_id)
-
-    def wait_for_sessions(self, count: int, timeout: float = 10.0) -> list[Session]:
-        """Block until `count` sessions are set up (for tests and the benchmark)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self._sessions_lock:
-                ready = [s for s in self.sessions.values() if s.ready.is_set()]
-            if len(ready) >= count:
-                return ready
-            time.sleep(0.02)
-        raise TimeoutError(f"{count} annotator sessions did not connect within {timeout} s")
 
     def stop(self) -> None:
         with self._sessions_lock:
