@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import viser
 
 from annotate.app import text
@@ -58,3 +60,10 @@ class Page:
                 gui.add_markdown("*This scene has no camera path or frames: label from the 3D view.*")
             with gui.add_folder("Help", expand_by_default=False):
                 gui.add_markdown(text.help_text(video is not None))
+
+
+def put(handle: Any, name: str, value: Any) -> None:
+    """Set a GUI property only if it changes: each set is a message to the browser."""
+    value = tuple(value) if isinstance(value, list) else value
+    if getattr(handle, name) != value:
+        setattr(handle, name, value)
