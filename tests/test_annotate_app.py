@@ -13,7 +13,7 @@ from viser_probe import BackgroundLoop, ProbeClient
 from annotate.annotation_scene import AnnotationScene, SceneEntity, load_scene
 from annotate.app import AnnotatorServer, Session, serve_annotator
 from annotate.app.login import STORAGE_KEY
-from annotate.app.server import ceiling_mask
+from annotate.app.shared_scene import ceiling_mask
 from annotate.db.store import LabelStore
 from s3dsg.frames.canonicalize import MAX_PHRASE_CHARS
 from s3dsg.geometry import Box3D
