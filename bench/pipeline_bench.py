@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT / "tests"))  # the local Chat Completions server liv
 
 def _run(dataset: Path, out: Path, **config):
     from pipeline.config import RunConfig
-    from pipeline.run import run_pipeline
+    from pipeline.run.orchestrate import run_pipeline
 
     return run_pipeline(dataset, out, RunConfig.model_validate(config), progress=False)
 

@@ -9,8 +9,8 @@ import click
 from pipeline.evaluation.cli import benchmark, evaluate, query
 from pipeline.mapping.cli import map_command
 from pipeline.navigation.cli import navigate
-from pipeline.run_cli import run
-from pipeline.view import view_command
+from pipeline.run.cli import run
+from pipeline.viewer.server import view_command
 
 
 @click.group(no_args_is_help=True)

@@ -14,7 +14,7 @@ class _Section(BaseModel):
 
 
 class ReasonerConfig(_Section):
-    name: str = Field(default="cues", description="a key of pipeline.reasoners.REASONERS")
+    name: str = Field(default="cues", description="a key of pipeline.models.REASONERS")
     model: str = Field(default="", description="model name for server back ends")
     base_url: str | None = None
     api_key_env: str = Field(default="OPENAI_API_KEY", description="environment variable holding the key")
@@ -47,10 +47,10 @@ class ConsolidationConfig(_Section):
 
 class RunConfig(_Section):
     method: Method = "reason"
-    detections: str = Field(default="oracle", description="a key of pipeline.detections.DETECTORS")
+    detections: str = Field(default="oracle", description="a key of pipeline.inputs.detections.DETECTORS")
     detections_dir: str | None = Field(default=None, description="folder holding gsa_detections_<variant>/")
     detections_variant: str = Field(default="gt", description="ConceptGraphs' detection variant name")
-    heads: str = Field(default="oracle", description="a key of pipeline.heads.HEAD_SOURCES")
+    heads: str = Field(default="oracle", description="a key of pipeline.inputs.heads.HEAD_SOURCES")
     heads_dir: str | None = Field(default=None, description="folder of head files (source 'file')")
     head_noise_deg: float = Field(default=0.0, ge=0, le=180)
     seed: int = Field(default=0, ge=0, description="seeds head noise and nothing else")

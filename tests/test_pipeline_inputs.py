@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 from dataset_fixture import BOXES, make_dataset
 
-from pipeline.dataset import RobotDataset
-from pipeline.detections import make_detector
-from pipeline.detections.conceptgraphs import ConceptGraphsDetector
-from pipeline.heads import make_head_source
-from pipeline.heads.oracle import perturb
+from pipeline.inputs.dataset import RobotDataset
+from pipeline.inputs.detections import make_detector
+from pipeline.inputs.detections.conceptgraphs import ConceptGraphsDetector
+from pipeline.inputs.heads import make_head_source
+from pipeline.inputs.heads.oracle import perturb
+from pipeline.inputs.safe_pickle import StandIn, config_value, load_pickle_gz, loads
 from pipeline.mapping.conceptgraphs_import import import_conceptgraphs_map
 from pipeline.mapping.objectmap import ObjectMap, node_cloud
-from pipeline.safe_pickle import StandIn, config_value, load_pickle_gz, loads
 from s3dsg.camera import CameraIntrinsics
 from s3dsg.errors import InputError
 from s3dsg.heads import HeadObservation, HeadObservationsFile
@@ -212,7 +212,7 @@ def test_file_heads(root: Path, tmp_path: Path) -> None:
 
 
 def test_rotation_from_an_estimator() -> None:
-    from pipeline.heads.file import rotation_from_forward, sixdrepnet_forward
+    from pipeline.inputs.heads.file import rotation_from_forward, sixdrepnet_forward
 
     frontal = sixdrepnet_forward(np.eye(3))  # 6DRepNet360's identity: a face looking at the camera
     assert frontal == (0.0, -0.0, -1.0)
@@ -324,7 +324,7 @@ def _same(a, b) -> None:
 
 
 def test_replica_gt_detections_match_the_oracle(root: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import pipeline.detections.conceptgraphs as cg
+    import pipeline.inputs.detections.conceptgraphs as cg
 
     ds = RobotDataset(root)
     oracle = make_detector("oracle", ds)

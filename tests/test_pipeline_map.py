@@ -1,4 +1,5 @@
-"""The object map (pipeline/mapping/fuse.py), people as nodes (pipeline/people.py), their helpers.
+"""The object map (pipeline/mapping/fuse.py), people as nodes (pipeline/run/people_reconstruction.py),
+their helpers.
 
 The fixture room (tests/dataset_fixture.py) holds a sofa, a table and a person seated on the
 sofa, ray-cast exactly. The tests read its ground-truth boxes; the code under test never does.
@@ -13,9 +14,6 @@ import numpy as np
 import pytest
 from dataset_fixture import BOXES, make_dataset
 
-from pipeline.dataset import RobotDataset
-from pipeline.detections import make_detector
-from pipeline.detections.base import Detection
 from pipeline.geometry import (
     backproject,
     depth_edges,
@@ -24,9 +22,12 @@ from pipeline.geometry import (
     overlap_ratio,
     voxel_down,
 )
+from pipeline.inputs.dataset import RobotDataset
+from pipeline.inputs.detections import make_detector
+from pipeline.inputs.detections.base import Detection
 from pipeline.mapping.fuse import MapIndex, build_map, node_id_stem
 from pipeline.mapping.objectmap import ObjectMap, node_cloud
-from pipeline.people import PeopleTracker
+from pipeline.run.people_reconstruction import PeopleTracker
 from s3dsg.camera import CameraIntrinsics
 from s3dsg.cli import run
 from s3dsg.ply import read_ply

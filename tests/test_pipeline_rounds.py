@@ -8,10 +8,11 @@ from types import SimpleNamespace
 
 import pytest
 
-from pipeline import methods
 from pipeline.config import RunConfig
 from pipeline.reason.perception import FramePerception
-from pipeline.run import FrameOutcome, _perceive_and_reason
+from pipeline.run import methods
+from pipeline.run.frame import FrameOutcome, Later
+from pipeline.run.orchestrate import _perceive_and_reason
 
 FRAMES = 6
 
@@ -50,7 +51,7 @@ def test_solver_steps_hear_the_speakers_of_every_frame(monkeypatch) -> None:
             heard[fp.frame] = speakers
             return out
 
-        return methods.Later(out, solve) if fp.frame < 3 else out
+        return Later(out, solve) if fp.frame < 3 else out
 
     monkeypatch.setitem(methods.METHODS, "reason", method)
     reasoner = SimpleNamespace(waits_on_io=True)
@@ -73,7 +74,7 @@ def test_a_failing_frame_fails_the_run(monkeypatch, failing_round) -> None:
                 raise RuntimeError("frame 2 broke")
             return FrameOutcome(fp.frame)
 
-        return methods.Later(FrameOutcome(fp.frame), solve)
+        return Later(FrameOutcome(fp.frame), solve)
 
     monkeypatch.setitem(methods.METHODS, "reason", method)
     with pytest.raises(RuntimeError, match="frame 2 broke"):

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from pipeline.config import RunConfig
-from pipeline.dataset import FORBIDDEN, RobotDataset
-from pipeline.run import run_pipeline
+from pipeline.inputs.dataset import FORBIDDEN, RobotDataset
+from pipeline.run.orchestrate import run_pipeline
 from s3dsg.cli import run as cli
 from s3dsg.graph import SocialSceneGraph
 from s3dsg.relations import RelationshipsFile

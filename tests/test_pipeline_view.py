@@ -27,8 +27,7 @@ from pipeline.navigation.navigate import (
     PathResult,
     Timing,
 )
-from pipeline.view import serve_run
-from pipeline.view_scene import (
+from pipeline.viewer.run_view import (
     ARC_LIFT_M,
     FRAME_COLOURS,
     PATH_COLOURS,
@@ -41,6 +40,7 @@ from pipeline.view_scene import (
     look_rotation,
     node_colour,
 )
+from pipeline.viewer.server import serve_run
 from s3dsg.camera import CameraIntrinsics, CameraPose, Trajectory
 from s3dsg.cli import run as cli
 from s3dsg.entities import HumanNode, HumanState, ObjectNode
@@ -255,7 +255,7 @@ def test_clouds_keep_their_colours_or_take_their_nodes(hand, monkeypatch) -> Non
     assert (cloud.colours[sofa.contains(cloud.points)] == (60, 90, 160)).all()  # its own colours
     assert node_colour("tv_3") != node_colour("sofa_4")
     total = len(cloud.points)
-    monkeypatch.setattr("pipeline.view_scene.MAX_POINTS", total // 3)
+    monkeypatch.setattr("pipeline.viewer.run_view.MAX_POINTS", total // 3)
     assert len(load_view(run).cloud.points) <= total // 3
 
 
@@ -404,7 +404,7 @@ def real_run(tmp_path_factory) -> tuple[Path, Path]:
     from dataset_fixture import make_dataset
 
     from pipeline.config import RunConfig
-    from pipeline.run import run_pipeline
+    from pipeline.run.orchestrate import run_pipeline
 
     root = tmp_path_factory.mktemp("real")
     dataset = make_dataset(root / "dataset")

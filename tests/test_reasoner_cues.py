@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.models.base import ReasonerCall
+from pipeline.models.cues import CuesReasoner
+from pipeline.models.schemas import Proposals, SolverChoice
 from pipeline.reason.context import HeadPose, Visible
 from pipeline.reason.observations import FrameContext, PersonCue, PersonGeometry, SolveContext
 from pipeline.reason.perception import Mark
-from pipeline.reasoners.base import ReasonerCall
-from pipeline.reasoners.cues import CuesReasoner
-from pipeline.reasoners.schemas import Proposals, SolverChoice
 
 
 def looking_along(position, direction) -> HeadPose:

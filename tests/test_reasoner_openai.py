@@ -25,12 +25,12 @@ from chat_server import (
 from pydantic import BaseModel
 
 from pipeline.config import ReasonerConfig
-from pipeline.reasoners import ReasonerCall, make_reasoner
-from pipeline.reasoners import schemas as S
-from pipeline.reasoners.cache import RunCache
-from pipeline.reasoners.json_schema import drop_optional_nulls, strict_schema
-from pipeline.reasoners.openai_backend import extract_json, is_reasoning_model, parse_retry_after
-from pipeline.reasoners.prompts import TASK_VARIABLES, load_prompts
+from pipeline.models import ReasonerCall, make_reasoner
+from pipeline.models import schemas as S
+from pipeline.models.cache import RunCache
+from pipeline.models.json_schema import drop_optional_nulls, strict_schema
+from pipeline.models.openai_backend import extract_json, is_reasoning_model, parse_retry_after
+from pipeline.models.prompts import TASK_VARIABLES, load_prompts
 from s3dsg.errors import InputError
 
 PNG = b"\x89PNG\r\n\x1a\n" + bytes(range(64))

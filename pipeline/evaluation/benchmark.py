@@ -96,8 +96,8 @@ def detector_key(config: RunConfig) -> str:
 
 def build_scene_map(job: MapJob) -> MapRecord:
     """Fuse the scene's map unless a complete one is there (map.json is written last)."""
-    from pipeline.dataset import RobotDataset
-    from pipeline.detections import detector_for
+    from pipeline.inputs.dataset import RobotDataset
+    from pipeline.inputs.detections import detector_for
     from pipeline.mapping.fuse import build_map
 
     start = time.perf_counter()
@@ -120,7 +120,7 @@ def is_complete(run_dir: Path, config: RunConfig) -> bool:
 
     A run.json of another config is an error, not something to overwrite silently.
     """
-    from pipeline.run_info import RunInfo
+    from pipeline.run.run_info import RunInfo
     from s3dsg.io import read_model
 
     info_path = run_dir / "run.json"
@@ -141,7 +141,7 @@ def run_job(job: Job) -> tuple[JobRecord, Cell]:
     start = time.perf_counter()
     skipped = is_complete(job.run_dir, job.config)
     if not skipped:
-        from pipeline.run import run_pipeline
+        from pipeline.run.orchestrate import run_pipeline
 
         run_pipeline(job.dataset, job.run_dir, job.config, progress=False)
     run_s = time.perf_counter() - start

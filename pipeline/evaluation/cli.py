@@ -175,7 +175,7 @@ def query(
     graph_chars = 0
     if method == "llm":
         from pipeline.config import ReasonerConfig
-        from pipeline.reasoners import make_reasoner
+        from pipeline.models import make_reasoner
 
         templates = prompts_dir or (q.VERBOSE_PROMPTS if verbose_graph else None)
         config = ReasonerConfig(
@@ -289,9 +289,9 @@ def benchmark(
 
 def _check_backends(config) -> None:
     """Unknown back-end names fail before any run starts, naming the known ones."""
-    from pipeline.detections import DETECTORS
-    from pipeline.heads import HEAD_SOURCES
-    from pipeline.reasoners import REASONERS
+    from pipeline.inputs.detections import DETECTORS
+    from pipeline.inputs.heads import HEAD_SOURCES
+    from pipeline.models import REASONERS
     from s3dsg.errors import InputError
 
     for what, name, table in (

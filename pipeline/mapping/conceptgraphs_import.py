@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.detections.base import is_person
-from pipeline.detections.oracle import BACKGROUND_CLASSES
+from pipeline.inputs.detections.base import is_person
+from pipeline.inputs.detections.oracle import BACKGROUND_CLASSES
+from pipeline.inputs.safe_pickle import config_value, load_pickle_gz
 from pipeline.mapping.objectmap import MAP_CLOUDS, MapNode, ObjectMap
-from pipeline.safe_pickle import config_value, load_pickle_gz
 from s3dsg.errors import InputError
 from s3dsg.geometry import Box3D
 from s3dsg.io import atomic_write_bytes

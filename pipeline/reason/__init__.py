@@ -1,4 +1,5 @@
-"""ReaSoN's four submodules, one module each, plus the per-frame perception they share.
+"""ReaSoN's four submodules, one module each, plus the per-frame perception they share (the models
+that answer their calls are `pipeline.models`; the methods built from them, `pipeline.run.methods`).
 
 - `descriptor`: Activity Descriptor (set-of-marks images, calls 1 and 2)
 - `context`: Interaction Context Estimator (head pose, frustum, silhouette occlusion index)

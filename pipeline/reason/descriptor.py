@@ -12,11 +12,11 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+from pipeline.models.base import ReasonerCall
+from pipeline.models.schemas import DescribedProposals, Descriptions, PairRelations, Proposals
 from pipeline.reason.consolidate import Observation
 from pipeline.reason.observations import FrameContext
 from pipeline.reason.perception import FramePerception
-from pipeline.reasoners.base import ReasonerCall
-from pipeline.reasoners.schemas import DescribedProposals, Descriptions, PairRelations, Proposals
 
 
 @dataclass(frozen=True)

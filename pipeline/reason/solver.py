@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import json
 
+from pipeline.models.base import ReasonerCall
+from pipeline.models.schemas import SolverChoice
 from pipeline.reason.context import Visible
 from pipeline.reason.observations import SolveContext
-from pipeline.reasoners.base import ReasonerCall
-from pipeline.reasoners.schemas import SolverChoice
 
 
 def partial_graph(

@@ -1,4 +1,4 @@
-"""`s3dsg pipeline run`: the click command over `pipeline.run.run_pipeline`."""
+"""`s3dsg pipeline run`: the click command over `pipeline.run.orchestrate.run_pipeline`."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def _choices(table: str) -> list[str]:
 @click.option("--map", "map_path", type=click.Path(path_type=Path), help="map.json (default: fuse one).")
 @click.option(
     "--detections",
-    type=click.Choice(_choices("pipeline.detections:DETECTORS")),
+    type=click.Choice(_choices("pipeline.inputs.detections:DETECTORS")),
     default="oracle",
     show_default=True,
 )
@@ -39,7 +39,10 @@ def _choices(table: str) -> list[str]:
     "--variant", "detections_variant", default="gt", show_default=True, help="gsa_detections_<variant>."
 )
 @click.option(
-    "--heads", type=click.Choice(_choices("pipeline.heads:HEAD_SOURCES")), default="oracle", show_default=True
+    "--heads",
+    type=click.Choice(_choices("pipeline.inputs.heads:HEAD_SOURCES")),
+    default="oracle",
+    show_default=True,
 )
 @click.option(
     "--heads-dir", type=click.Path(path_type=Path), help="Folder of %06d.json head files (--heads file)."
@@ -57,7 +60,7 @@ def _choices(table: str) -> list[str]:
 )
 @click.option(
     "--reasoner",
-    type=click.Choice(_choices("pipeline.reasoners:REASONERS")),
+    type=click.Choice(_choices("pipeline.models:REASONERS")),
     default="cues",
     show_default=True,
 )
@@ -109,7 +112,7 @@ def run(
 ) -> None:
     """Run ReaSoN (or a baseline) on DATASET and write graph.json, relationships.json, trace.jsonl,
     run.json and node clouds into --out."""
-    from pipeline.run import run_pipeline
+    from pipeline.run.orchestrate import run_pipeline
 
     flags = {
         "method": method,

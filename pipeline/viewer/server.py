@@ -3,7 +3,7 @@
 The map's clouds and boxes, people with their head frustums, activity edges as arcs coloured
 by frame (dashed: remote), a ground-truth overlay (`--gt`: true positives, misses, false
 alarms), a frame slider with that frame's marker image and camera, and navigation paths.
-What is drawn comes from `pipeline.view_scene` (no viser there). One viewer per run; the GUI
+What is drawn comes from `pipeline.viewer.run_view` (no viser there). One viewer per run; the GUI
 is the server's own (`server.gui`), shared by every tab. Binds 127.0.0.1 unless told otherwise.
 """
 
@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import click
 import numpy as np
 
-from pipeline.view_scene import PERSON_COLOUR, Arc, RunView, load_image, load_view
+from pipeline.viewer.run_view import PERSON_COLOUR, Arc, RunView, load_image, load_view
 from s3dsg.serving import (
     serve_until_interrupted,  # at import: Ctrl-C right after the URL prints must land in its try
 )
@@ -341,7 +341,7 @@ def _set_visible(viewer: RunViewer, layer: str, visible: bool) -> None:
 
 
 def legend(view: RunView) -> str:
-    from pipeline.view_scene import frame_colour
+    from pipeline.viewer.run_view import frame_colour
 
     used = sorted({a.frame for a in view.arcs})
     lines = [f"- **{f}** `#%02x%02x%02x`" % frame_colour(f) for f in used]

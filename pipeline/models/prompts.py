@@ -9,7 +9,7 @@ A template file reads
 
 and is filled with `string.Template` (`$name` or `${name}`; `$$` is a literal dollar), because
 JSON's braces would collide with `str.format`. The shipped templates live in
-`pipeline/reasoners/prompts/`; a user's folder (`--prompts-dir`) replaces them file by file, so
+`pipeline/models/prompts/`; a user's folder (`--prompts-dir`) replaces them file by file, so
 editing one task's prompt needs only that file.
 """
 
@@ -98,7 +98,7 @@ def load_prompts(prompts_dir: Path | None = None) -> dict[str, PromptTemplate]:
         if extra:
             log.warning("%s: ignoring %s (templates are %s)", prompts_dir, ", ".join(extra),
                         ", ".join(f"{t}.md" for t in TASK_VARIABLES))  # fmt: skip
-    shipped = resources.files("pipeline.reasoners") / "prompts"
+    shipped = resources.files("pipeline.models") / "prompts"
     out = {}
     for task in TASK_VARIABLES:
         name = f"{task}.md"

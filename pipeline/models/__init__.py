@@ -1,4 +1,5 @@
-"""Reasoners: the models behind ReaSoN's three calls, one interface (`REASONERS`).
+"""The model back ends (reasoners) that answer ReaSoN's calls, one interface (`REASONERS`); the
+method's own submodules are `pipeline.reason`.
 
 `openai` speaks to any OpenAI-compatible Chat Completions server (GPT-5, vLLM or Ollama
 serving Qwen3-VL); `cues` is an offline, deterministic stand-in that plays the same roles
@@ -7,11 +8,11 @@ from what a robot observes.
 
 from __future__ import annotations
 
-from pipeline.reasoners.base import CallOutcome, Reasoner, ReasonerCall, Task
+from pipeline.models.base import CallOutcome, Reasoner, ReasonerCall, Task
 
 REASONERS: dict[str, str] = {
-    "cues": "pipeline.reasoners.cues:CuesReasoner",
-    "openai": "pipeline.reasoners.openai_backend:OpenAIReasoner",
+    "cues": "pipeline.models.cues:CuesReasoner",
+    "openai": "pipeline.models.openai_backend:OpenAIReasoner",
 }
 
 

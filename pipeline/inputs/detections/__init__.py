@@ -7,12 +7,12 @@ detection scripts write (Grounded-SAM, YOLO-World + SAM, ...), so real data plug
 
 from __future__ import annotations
 
-from pipeline.detections.base import PERSON_CLASSES, Detection, Detector, is_person
+from pipeline.inputs.detections.base import PERSON_CLASSES, Detection, Detector, is_person
 
 DETECTORS: dict[str, str] = {
     # name -> "module:Class"; imported on use so a back end's libraries load only when chosen
-    "oracle": "pipeline.detections.oracle:OracleDetector",
-    "conceptgraphs": "pipeline.detections.conceptgraphs:ConceptGraphsDetector",
+    "oracle": "pipeline.inputs.detections.oracle:OracleDetector",
+    "conceptgraphs": "pipeline.inputs.detections.conceptgraphs:ConceptGraphsDetector",
 }
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.config import RunConfig
-from pipeline.dataset import RobotDataset
+from pipeline.inputs.dataset import RobotDataset
 from pipeline.reason.context import SceneEntity, estimate_head_pose
 from pipeline.reason.observations import Contact, PersonGeometry
 from pipeline.reason.perception import FramePerception, Mark, PersonInFrame, match_heads, mouth_motion
@@ -44,11 +44,11 @@ class SceneModel:
 
     @classmethod
     def prepare(cls, dataset: RobotDataset, config: RunConfig, out: Path, progress: bool) -> SceneModel:
-        from pipeline.detections import detector_for
-        from pipeline.heads import make_head_source
+        from pipeline.inputs.detections import detector_for
+        from pipeline.inputs.heads import make_head_source
         from pipeline.mapping.fuse import MapIndex, build_map
         from pipeline.mapping.objectmap import ObjectMap
-        from pipeline.people import PeopleTracker
+        from pipeline.run.people_reconstruction import PeopleTracker
         from s3dsg.errors import InputError
 
         detector = detector_for(config, dataset)

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.detections.base import Detection
 from pipeline.geometry import (
     DBSCAN_EPS,
     DBSCAN_MIN_POINTS,
@@ -29,6 +28,7 @@ from pipeline.geometry import (
     overlap_ratio,
     voxel_down,
 )
+from pipeline.inputs.detections.base import Detection
 from s3dsg.camera import CameraIntrinsics
 from s3dsg.geometry import Box3D
 

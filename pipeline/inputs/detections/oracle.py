@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.detections.base import Detection
+from pipeline.inputs.detections.base import Detection
 
 # Left out of the map: ceilings are no one's target and block no one's view. Floors (what people
 # stand on) and walls (what hides one room from the next) stay, as ConceptGraphs' bg objects do.

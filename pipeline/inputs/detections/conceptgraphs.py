@@ -5,7 +5,7 @@ Each frame is `<folder>/gsa_detections_<variant>/<frame stem>.pkl.gz`, a gzip'd 
 dict with `xyxy` (N,4), `confidence` (N), `class_id` (N, index into `classes`), `mask`
 (N,H,W bool) and `classes` (that frame's class names; `gsa_classes_<variant>.json` beside the
 folder is the fallback). The files are read with the restricted unpickler
-(`pipeline.safe_pickle`). `<folder>` is `detections_dir`, else the dataset root, else our
+(`pipeline.inputs.safe_pickle`). `<folder>` is `detections_dir`, else the dataset root, else our
 own Replica export (`exports/replica/<scene id>/`, whose `gsa_detections_gt` holds the ground
 truth).
 
@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.detections.base import Detection
-from pipeline.detections.oracle import BACKGROUND_CLASSES
-from pipeline.safe_pickle import load_pickle_gz
+from pipeline.inputs.detections.base import Detection
+from pipeline.inputs.detections.oracle import BACKGROUND_CLASSES
+from pipeline.inputs.safe_pickle import load_pickle_gz
 from s3dsg.errors import InputError
 
 SUFFIX = ".pkl.gz"

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.heads.file import read_heads_file
+from pipeline.inputs.heads.file import read_heads_file
 from s3dsg.errors import InputError
 from s3dsg.heads import HeadObservation
 

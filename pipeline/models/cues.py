@@ -17,9 +17,8 @@ import math
 
 import numpy as np
 
-from pipeline.reason.observations import FrameContext, PersonCue, SolveContext
-from pipeline.reasoners.base import CallOutcome, Reasoner, ReasonerCall
-from pipeline.reasoners.schemas import (
+from pipeline.models.base import CallOutcome, Reasoner, ReasonerCall
+from pipeline.models.schemas import (
     BehaviourDescription,
     DescribedProposals,
     Descriptions,
@@ -29,6 +28,7 @@ from pipeline.reasoners.schemas import (
     RemoteActivity,
     SolverChoice,
 )
+from pipeline.reason.observations import FrameContext, PersonCue, SolveContext
 from s3dsg.frames.canonicalize import default_canonicalizer
 
 STANDING_HEAD_M = 1.35  # a head this high above the floor is standing

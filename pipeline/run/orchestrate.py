@@ -15,35 +15,19 @@ import threading
 import time
 from collections import Counter
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.config import RunConfig
-from pipeline.dataset import RobotDataset
-from pipeline.reason.consolidate import Consolidator, Observation, sequence_speakers
-from pipeline.reason.observations import FrameContext, PersonCue, SolveContext
+from pipeline.inputs.dataset import RobotDataset
+from pipeline.reason.consolidate import Consolidator, sequence_speakers
 from pipeline.reason.perception import FramePerception
-from pipeline.run_info import RunInfo
-from pipeline.scene_model import SceneModel
+from pipeline.run.frame import Later
+from pipeline.run.methods import METHODS
+from pipeline.run.run_info import RunInfo
+from pipeline.run.scene_model import SceneModel
 from s3dsg.errors import InputError
 from s3dsg.io import atomic_write_text, write_model
-
-
-@dataclass
-class FrameOutcome:
-    frame: int
-    observations: list[Observation] = field(default_factory=list)
-    trace: list[dict] = field(default_factory=list)
-    reasoner_s: float = 0.0
-    pipeline_s: float = 0.0
-    calls: int = 0
-    failed: int = 0
-    cached: int = 0
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-    descriptions: dict[str, str] = field(default_factory=dict)  # person -> physical state
-    speaking: dict[str, bool] = field(default_factory=dict)  # person -> described as speaking
-    context_s: float = 0.0  # the interaction context estimator's share of pipeline_s
 
 
 @dataclass
@@ -57,7 +41,7 @@ def run_pipeline(
     dataset_dir: str | Path, out: str | Path, config: RunConfig, progress: bool = True
 ) -> RunResult:
     """Run `config.method` on the dataset and write the run folder `out`."""
-    from pipeline.reasoners import make_reasoner
+    from pipeline.models import make_reasoner
 
     start = time.perf_counter()
     out = Path(out)
@@ -77,8 +61,6 @@ def run_pipeline(
 def _perceive_and_reason(model: SceneModel, reasoner, config: RunConfig, progress: bool):
     """Perception on this thread; each frame with people goes to the pool as soon as it is
     perceived. Frames wait on `people_ready` only where they need the fused people."""
-    from pipeline.methods import METHODS, Later
-
     method = METHODS[config.method]
     people_ready = threading.Event()
     perceptions: list[FramePerception] = []
@@ -146,7 +128,7 @@ def _bar(total: int, show: bool, label: str):
 def _write(
     out, dataset, model: SceneModel, config: RunConfig, reasoner, perceptions, outcomes, wall_s
 ) -> RunResult:
-    from pipeline.graph_out import build_graph, write_clouds
+    from pipeline.run.graph_out import build_graph, write_clouds
 
     consolidator = Consolidator(config.consolidation.tau, config.consolidation.n_min)
     for o in outcomes:
@@ -198,15 +180,3 @@ def _write_markers(out: Path, perceptions: list[FramePerception]) -> None:
         if p.people:
             atomic_write_bytes(out / "markers" / f"{p.frame:06d}_people.jpg", p.image_people)
             atomic_write_bytes(out / "markers" / f"{p.frame:06d}_all.jpg", p.image_all)
-
-
-def person_cues(model: SceneModel, fp: FramePerception) -> tuple[PersonCue, ...]:
-    return tuple(PersonCue(p.mark, p.node, model.geometry[p.node], p.head, p.mouth_motion) for p in fp.people)
-
-
-def frame_context(model: SceneModel, fp: FramePerception, pairs=()) -> FrameContext:
-    return FrameContext(person_cues(model, fp), tuple(fp.marks), tuple(pairs))
-
-
-def solve_context(model: SceneModel, cue: PersonCue, phrase: str, visible, speaking) -> SolveContext:
-    return SolveContext(cue, phrase, tuple(visible), model.centres, frozenset(speaking))

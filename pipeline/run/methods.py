@@ -1,19 +1,19 @@
-"""The method variants, one function per frame each, as configurations of the same parts.
+"""The method variants (`METHODS`, the one table of them), one function per frame each, as
+configurations of the same parts.
 
 - `reason`: call 1 (behaviour), call 2 (local + remote), context estimator, call 3 per remote.
 - `reason-wobd`: one call describes and proposes; then context estimator and solver as above.
 - `cgh`: ConceptGraphs with humans: one call per frame over the node pairs co-occurring in it;
-  no context estimator, no solver, and (in `run._write`) no cross-frame consolidation.
+  no context estimator, no solver, and (in `orchestrate._write`) no cross-frame consolidation.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 from pipeline.config import RunConfig
+from pipeline.models.base import CallOutcome, Reasoner, ReasonerCall
 from pipeline.reason.consolidate import Observation
 from pipeline.reason.context import visible_entities
 from pipeline.reason.descriptor import (
@@ -26,30 +26,13 @@ from pipeline.reason.descriptor import (
 )
 from pipeline.reason.perception import FramePerception
 from pipeline.reason.solver import accept, solve_call
-from pipeline.reasoners.base import CallOutcome, Reasoner, ReasonerCall
-
-if TYPE_CHECKING:
-    from pipeline.run import FrameOutcome  # run imports this module
-
-
-@dataclass(frozen=True)
-class Later:
-    """A frame's solver step, run once every frame's behaviour descriptions are in.
-
-    `outcome` is the frame's so far (its descriptions among it); `run(speakers)` finishes it,
-    given the people the whole sequence's descriptions call speaking.
-    """
-
-    outcome: FrameOutcome
-    run: Callable[[frozenset[str]], FrameOutcome]
+from pipeline.run.frame import FrameOutcome, Later, frame_context, person_cues, solve_context
 
 
 class _Frame:
     """One frame's bookkeeping: calls made, time spent in the reasoner and outside it."""
 
     def __init__(self, fp: FramePerception) -> None:
-        from pipeline.run import FrameOutcome
-
         self.fp = fp
         self.out = FrameOutcome(fp.frame)
         self.start = time.perf_counter()
@@ -121,11 +104,9 @@ def _speaking(fp: FramePerception, descriptions: dict) -> dict[str, bool]:
     }
 
 
-def reason(
+def reason_frame(
     model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, people_ready, *, one_call=False
 ):
-    from pipeline.run import frame_context
-
     f = _Frame(fp)
     if reasoner.uses_context:
         f.wait(people_ready)
@@ -165,8 +146,6 @@ def reason(
 def _solve_remote(
     f: _Frame, model, reasoner, fp, config: RunConfig, remote, descriptions, speakers: frozenset[str]
 ) -> list[Observation]:
-    from pipeline.run import person_cues, solve_context
-
     if not remote:
         return []
     cues = {c.node: c for c in person_cues(model, fp)}
@@ -221,13 +200,11 @@ def _solve_remote(
     return out
 
 
-def reason_wobd(model, reasoner, fp, config, people_ready):
-    return reason(model, reasoner, fp, config, people_ready, one_call=True)
+def reason_wobd_frame(model, reasoner, fp, config, people_ready):
+    return reason_frame(model, reasoner, fp, config, people_ready, one_call=True)
 
 
-def cgh(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, people_ready):
-    from pipeline.run import frame_context
-
+def cgh_frame(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, people_ready):
     f = _Frame(fp)
     pairs = cooccurring_pairs(fp)
     if reasoner.uses_context:
@@ -242,4 +219,4 @@ def cgh(model, reasoner: Reasoner, fp: FramePerception, config: RunConfig, peopl
     return f.done(observations)
 
 
-METHODS: dict[str, Callable] = {"reason": reason, "reason-wobd": reason_wobd, "cgh": cgh}
+METHODS: dict[str, Callable] = {"reason": reason_frame, "reason-wobd": reason_wobd_frame, "cgh": cgh_frame}

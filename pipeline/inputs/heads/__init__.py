@@ -7,12 +7,12 @@ seeded Gaussian angular noise; `file` reads the same format from any external es
 
 from __future__ import annotations
 
-from pipeline.heads.base import HeadSource
+from pipeline.inputs.heads.base import HeadSource
 from s3dsg.heads import HeadObservation, HeadObservationsFile
 
 HEAD_SOURCES: dict[str, str] = {
-    "oracle": "pipeline.heads.oracle:OracleHeads",
-    "file": "pipeline.heads.file:FileHeads",
+    "oracle": "pipeline.inputs.heads.oracle:OracleHeads",
+    "file": "pipeline.inputs.heads.file:FileHeads",
 }
 
 
