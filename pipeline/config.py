@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-Method = Literal["reason", "reason-wobd", "cgh"]
+Method = Literal["reason", "reason-wobd", "cgh"]  # the keys of pipeline.run.methods.METHODS (a test holds it)
 
 
 class _Section(BaseModel):

@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
+from typing import get_args
 
 import pytest
 
-from pipeline.config import RunConfig
+from pipeline.config import Method, RunConfig
 from pipeline.inputs.dataset import FORBIDDEN, RobotDataset
+from pipeline.run.methods import METHODS
 from pipeline.run.orchestrate import run_pipeline
 from s3dsg.cli import run as cli
 from s3dsg.graph import SocialSceneGraph
@@ -84,6 +86,11 @@ def test_the_dataset_view_refuses_ground_truth_files(dataset):
     for name in ("relationships.json", "scene.json", "pointclouds/scene.ply", "queries.json"):
         with pytest.raises(PermissionError):
             view.path(name)
+
+
+def test_the_config_knows_the_methods_of_the_table():
+    """`RunConfig.method` accepts exactly the METHODS table's keys (the CLIs' choices come from it)."""
+    assert get_args(Method) == tuple(METHODS)
 
 
 @pytest.mark.parametrize("method", ["cgh", "reason-wobd"])

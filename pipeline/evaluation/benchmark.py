@@ -21,19 +21,18 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, get_args
+from typing import Any
 
 from pydantic import Field
 
-from pipeline.config import Method, RunConfig
+from pipeline.config import RunConfig
 from pipeline.evaluation.matching import DEFAULT_VOXEL, IOU_THRESHOLD
 from pipeline.evaluation.tables import Cell, write_tables
+from pipeline.run.methods import METHODS
 from s3dsg.dataset import INSTANCE_CLOUD, QUERIES, TRAJECTORY
 from s3dsg.errors import InputError
 from s3dsg.io import write_model
 from s3dsg.schema import Versioned
-
-METHODS: tuple[str, ...] = get_args(Method)
 
 
 class JobRecord(Versioned):

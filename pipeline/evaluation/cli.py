@@ -1,7 +1,7 @@
 """`s3dsg pipeline evaluate | benchmark | query`: the paper's tables II-IV from run folders.
 
-Only click is imported here; the scoring modules load when a command runs, so `s3dsg --help`
-stays fast.
+Only click and the table of methods are imported here; the scoring modules load when a command
+runs, so `s3dsg --help` stays fast.
 """
 
 from __future__ import annotations
@@ -10,13 +10,11 @@ from pathlib import Path
 
 import click
 
-VOXEL = click.option(
-    "--voxel",
-    type=click.FloatRange(min=0.001, max=1.0),
-    default=0.05,
-    show_default=True,
-    help="Voxel size (m) of the IoU's occupancy grids.",
-)
+from pipeline.cli_options import frame_stride_option, voxel_option
+from pipeline.run.methods import METHODS
+from s3dsg.cli.options import seed_option
+
+VOXEL = voxel_option(default=0.05)
 IOU = click.option(
     "--iou",
     "iou_threshold",
@@ -216,7 +214,7 @@ def query(
 @click.command("benchmark")
 @click.argument("datasets", nargs=-1, required=True, type=click.Path(path_type=Path, file_okay=False))
 @click.option(
-    "--methods", default="reason,reason-wobd,cgh", show_default=True, help="Comma-separated methods to run."
+    "--methods", default=",".join(METHODS), show_default=True, help="Comma-separated methods to run."
 )
 @click.option("--out", required=True, type=click.Path(path_type=Path, file_okay=False), help="Output folder.")
 @click.option("--config", "config_path", type=click.Path(path_type=Path, dir_okay=False),
@@ -229,8 +227,8 @@ def query(
 @click.option("--detections", help="Detector [default: oracle].")
 @click.option("--heads", help="Head source [default: oracle].")
 @click.option("--head-noise-deg", type=click.FloatRange(0, 180), help="Noise on oracle heads (deg).")
-@click.option("--seed", type=click.IntRange(0), help="Seeds head noise.")
-@click.option("--frame-stride", type=click.IntRange(1), help="Process every k-th frame.")
+@seed_option(help="Seeds head noise.")
+@frame_stride_option()
 @click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
               help="(scene, method) runs in parallel processes.")  # fmt: skip
 @click.option("--queries/--no-queries", default=True, show_default=True,

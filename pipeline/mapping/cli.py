@@ -6,6 +6,14 @@ from pathlib import Path
 
 import click
 
+from pipeline.cli_options import (
+    detections_dir_option,
+    detections_option,
+    frame_stride_option,
+    variant_option,
+    voxel_option,
+)
+
 
 @click.command("map")
 @click.argument("dataset", type=click.Path(path_type=Path))
@@ -15,42 +23,24 @@ import click
     required=True,
     help="map.json to write; node clouds go to map_clouds/ beside it.",
 )
-@click.option(
-    "--detections",
-    type=click.Choice(["oracle", "conceptgraphs"]),
-    default="oracle",
-    show_default=True,
-    help="Detection source: the renderer's masks, or ConceptGraphs' gsa_detections pickles.",
-)
-@click.option(
-    "--detections-dir",
-    type=click.Path(path_type=Path),
-    help="The gsa_detections_<variant> folder (conceptgraphs; default: found in the dataset).",
-)
-@click.option("--variant", default="gt", show_default=True, help="gsa_detections_<variant> (conceptgraphs).")
+@detections_option()
+@detections_dir_option()
+@variant_option()
 @click.option(
     "--import-conceptgraphs",
     "cg_map",
     type=click.Path(path_type=Path, dir_okay=False),
     help="Import this ConceptGraphs map (pcd_saves/full_pcd_*.pkl.gz) instead of fusing detections.",
 )
-@click.option(
-    "--voxel",
-    type=click.FloatRange(0.001, 1.0),
-    default=0.025,
-    show_default=True,
-    help="Voxel size of the clouds (m).",
-)
-@click.option(
-    "--frame-stride", type=click.IntRange(1), default=1, show_default=True, help="Use every k-th frame."
-)
+@voxel_option(default=0.025)
+@frame_stride_option(default=1, show_default=True)
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def map_command(
     dataset: Path,
     out: Path,
     detections: str,
     detections_dir: Path | None,
-    variant: str,
+    detections_variant: str,
     cg_map: Path | None,
     voxel: float,
     frame_stride: int,
@@ -75,7 +65,7 @@ def map_command(
     chosen = RunConfig(
         detections=detections,
         detections_dir=str(detections_dir) if detections_dir is not None else None,
-        detections_variant=variant,
+        detections_variant=detections_variant,
     )
     detector = detector_for(chosen, robot)
     result, seconds = timed_build(

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import click
 
+from s3dsg.cli.options import seed_option
+
 
 class PointType(click.ParamType):
     """`X,Y` in metres (world frame)."""
@@ -47,7 +49,7 @@ class PointType(click.ParamType):
 @click.option(
     "--time", "time_limit", type=click.FloatRange(min=0, min_open=True), help="Cap on each search (s)."
 )
-@click.option("--seed", type=click.IntRange(0, 2**31 - 1), help="OMPL seed.")
+@seed_option(help="OMPL seed.", maximum=2**31 - 1)
 @click.option("--weight", type=click.FloatRange(min=0), help="Social cost weight against length.")
 @click.option("--resolution", type=click.FloatRange(0.01, 0.5), help="Grid cell size (m).")
 @click.option("--robot-radius", type=click.FloatRange(0, 2), help="Robot radius (m).")

@@ -6,7 +6,10 @@ from pathlib import Path
 
 import click
 
+from pipeline.cli_options import detections_dir_option, detections_option, frame_stride_option, variant_option
 from pipeline.config import RunConfig
+from pipeline.run.methods import METHODS
+from s3dsg.cli.options import seed_option
 
 
 def _choices(table: str) -> list[str]:
@@ -26,18 +29,9 @@ def _choices(table: str) -> list[str]:
     help="RunConfig as TOML or YAML (context frustum, pruning, reasoner, ...); flags given override it.",
 )
 @click.option("--map", "map_path", type=click.Path(path_type=Path), help="map.json (default: fuse one).")
-@click.option(
-    "--detections",
-    type=click.Choice(_choices("pipeline.inputs.detections:DETECTORS")),
-    default="oracle",
-    show_default=True,
-)
-@click.option(
-    "--detections-dir", type=click.Path(path_type=Path), help="Folder holding gsa_detections_<variant>/."
-)
-@click.option(
-    "--variant", "detections_variant", default="gt", show_default=True, help="gsa_detections_<variant>."
-)
+@detections_option()
+@detections_dir_option()
+@variant_option()
 @click.option(
     "--heads",
     type=click.Choice(_choices("pipeline.inputs.heads:HEAD_SOURCES")),
@@ -54,10 +48,8 @@ def _choices(table: str) -> list[str]:
     show_default=True,
     help="Gaussian angular noise on oracle heads (seeded by --seed).",
 )
-@click.option("--seed", type=click.IntRange(0), default=0, show_default=True)
-@click.option(
-    "--method", type=click.Choice(["reason", "reason-wobd", "cgh"]), default="reason", show_default=True
-)
+@seed_option(help="Seeds the noise on oracle heads and nothing else.", default=0, show_default=True)
+@click.option("--method", type=click.Choice(list(METHODS)), default="reason", show_default=True)
 @click.option(
     "--reasoner",
     type=click.Choice(_choices("pipeline.models:REASONERS")),
@@ -82,7 +74,7 @@ def _choices(table: str) -> list[str]:
     help="Seconds per call.",
 )
 @click.option("--prompts-dir", type=click.Path(path_type=Path), help="Your own prompt templates.")
-@click.option("--frame-stride", type=click.IntRange(1), default=1, show_default=True)
+@frame_stride_option(default=1, show_default=True)
 @click.option("--markers/--no-markers", default=False, help="Write the marker images.")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
 def run(
