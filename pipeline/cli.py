@@ -1,4 +1,4 @@
-"""`s3dsg pipeline`: the ReaSoN method on generated data."""
+"""`s3dsg pipeline`: the paper's ReaSoN method and its evaluation, one sub-command per stage."""
 
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ from pipeline.viewer.server import view_command
 
 @click.group(no_args_is_help=True)
 def app() -> None:
-    """Run ReaSoN on generated data: graph serialisation for LLM prompts."""
+    """ReaSoN on a dataset: map its objects, reconstruct its people and their activity relations into
+    a Social 3D Scene Graph (run), score it and its baselines (evaluate, benchmark, query), view it,
+    plan social paths on it (navigate), serialise it for LLM prompts."""
 
 
 app.add_command(evaluate)
