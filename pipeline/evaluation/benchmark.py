@@ -21,19 +21,18 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, get_args
+from typing import Any
 
 from pydantic import Field
 
-from pipeline.config import Method, RunConfig
+from pipeline.config import RunConfig
 from pipeline.evaluation.matching import DEFAULT_VOXEL, IOU_THRESHOLD
 from pipeline.evaluation.tables import Cell, write_tables
+from pipeline.run.methods import METHODS
 from s3dsg.dataset import INSTANCE_CLOUD, QUERIES, TRAJECTORY
 from s3dsg.errors import InputError
 from s3dsg.io import write_model
 from s3dsg.schema import Versioned
-
-METHODS: tuple[str, ...] = get_args(Method)
 
 
 class JobRecord(Versioned):
@@ -96,8 +95,8 @@ def detector_key(config: RunConfig) -> str:
 
 def build_scene_map(job: MapJob) -> MapRecord:
     """Fuse the scene's map unless a complete one is there (map.json is written last)."""
-    from pipeline.dataset import RobotDataset
-    from pipeline.detections import detector_for
+    from pipeline.inputs.dataset import RobotDataset
+    from pipeline.inputs.detections import detector_for
     from pipeline.mapping.fuse import build_map
 
     start = time.perf_counter()
@@ -120,7 +119,7 @@ def is_complete(run_dir: Path, config: RunConfig) -> bool:
 
     A run.json of another config is an error, not something to overwrite silently.
     """
-    from pipeline.run_info import RunInfo
+    from pipeline.run.run_info import RunInfo
     from s3dsg.io import read_model
 
     info_path = run_dir / "run.json"
@@ -141,7 +140,7 @@ def run_job(job: Job) -> tuple[JobRecord, Cell]:
     start = time.perf_counter()
     skipped = is_complete(job.run_dir, job.config)
     if not skipped:
-        from pipeline.run import run_pipeline
+        from pipeline.run.orchestrate import run_pipeline
 
         run_pipeline(job.dataset, job.run_dir, job.config, progress=False)
     run_s = time.perf_counter() - start

@@ -1,4 +1,4 @@
-"""`s3dsg pipeline run`: the click command over `pipeline.run.run_pipeline`."""
+"""`s3dsg pipeline run`: the click command over `pipeline.run.orchestrate.run_pipeline`."""
 
 from __future__ import annotations
 
@@ -6,7 +6,10 @@ from pathlib import Path
 
 import click
 
+from pipeline.cli_options import detections_dir_option, detections_option, frame_stride_option, variant_option
 from pipeline.config import RunConfig
+from pipeline.run.methods import METHODS
+from s3dsg.cli.options import seed_option
 
 
 def _choices(table: str) -> list[str]:
@@ -26,20 +29,14 @@ def _choices(table: str) -> list[str]:
     help="RunConfig as TOML or YAML (context frustum, pruning, reasoner, ...); flags given override it.",
 )
 @click.option("--map", "map_path", type=click.Path(path_type=Path), help="map.json (default: fuse one).")
+@detections_option()
+@detections_dir_option()
+@variant_option()
 @click.option(
-    "--detections",
-    type=click.Choice(_choices("pipeline.detections:DETECTORS")),
+    "--heads",
+    type=click.Choice(_choices("pipeline.inputs.heads:HEAD_SOURCES")),
     default="oracle",
     show_default=True,
-)
-@click.option(
-    "--detections-dir", type=click.Path(path_type=Path), help="Folder holding gsa_detections_<variant>/."
-)
-@click.option(
-    "--variant", "detections_variant", default="gt", show_default=True, help="gsa_detections_<variant>."
-)
-@click.option(
-    "--heads", type=click.Choice(_choices("pipeline.heads:HEAD_SOURCES")), default="oracle", show_default=True
 )
 @click.option(
     "--heads-dir", type=click.Path(path_type=Path), help="Folder of %06d.json head files (--heads file)."
@@ -51,13 +48,11 @@ def _choices(table: str) -> list[str]:
     show_default=True,
     help="Gaussian angular noise on oracle heads (seeded by --seed).",
 )
-@click.option("--seed", type=click.IntRange(0), default=0, show_default=True)
-@click.option(
-    "--method", type=click.Choice(["reason", "reason-wobd", "cgh"]), default="reason", show_default=True
-)
+@seed_option(help="Seeds the noise on oracle heads and nothing else.", default=0, show_default=True)
+@click.option("--method", type=click.Choice(list(METHODS)), default="reason", show_default=True)
 @click.option(
     "--reasoner",
-    type=click.Choice(_choices("pipeline.reasoners:REASONERS")),
+    type=click.Choice(_choices("pipeline.models:REASONERS")),
     default="cues",
     show_default=True,
 )
@@ -79,7 +74,7 @@ def _choices(table: str) -> list[str]:
     help="Seconds per call.",
 )
 @click.option("--prompts-dir", type=click.Path(path_type=Path), help="Your own prompt templates.")
-@click.option("--frame-stride", type=click.IntRange(1), default=1, show_default=True)
+@frame_stride_option(default=1, show_default=True)
 @click.option("--markers/--no-markers", default=False, help="Write the marker images.")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
 def run(
@@ -109,7 +104,7 @@ def run(
 ) -> None:
     """Run ReaSoN (or a baseline) on DATASET and write graph.json, relationships.json, trace.jsonl,
     run.json and node clouds into --out."""
-    from pipeline.run import run_pipeline
+    from pipeline.run.orchestrate import run_pipeline
 
     flags = {
         "method": method,
