@@ -33,7 +33,7 @@ echo "== ReaSoN and the CGH baseline on the scene (offline cues reasoner), score
 $S3DSG pipeline map "$OUT/scene" --out "$OUT/map/map.json" --no-progress
 for method in reason cgh; do
     $S3DSG pipeline run "$OUT/scene" --out "$OUT/run_$method" --map "$OUT/map/map.json" --method $method --markers --quiet
-    $S3DSG pipeline evaluate "$OUT/run_$method" --gt "$OUT/scene" | head -n 1
+    $S3DSG pipeline evaluate "$OUT/run_$method" --gt "$OUT/scene" | sed -n 1p  # sed reads it all: head would close the pipe early (pipefail)
 done
 $S3DSG pipeline query "$OUT/run_reason" --gt "$OUT/scene" --method fav | tail -n 2
 
