@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.models.base import ReasonerCall
 from pipeline.models.cues import CuesReasoner
-from pipeline.models.schemas import Proposals, SolverChoice
+from pipeline.reason.answers import Proposals, SolverChoice
+from pipeline.reason.calls import ReasonerCall
 from pipeline.reason.context import HeadPose, Visible
 from pipeline.reason.observations import FrameContext, PersonCue, PersonGeometry, SolveContext
 from pipeline.reason.perception import Mark

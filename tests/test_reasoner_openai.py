@@ -26,11 +26,11 @@ from pydantic import BaseModel
 
 from pipeline.config import ReasonerConfig
 from pipeline.models import ReasonerCall, make_reasoner
-from pipeline.models import schemas as S
 from pipeline.models.cache import RunCache
 from pipeline.models.json_schema import drop_optional_nulls, strict_schema
 from pipeline.models.openai_backend import extract_json, is_reasoning_model, parse_retry_after
 from pipeline.models.prompts import TASK_VARIABLES, load_prompts
+from pipeline.reason import answers as S
 from s3dsg.errors import InputError
 
 PNG = b"\x89PNG\r\n\x1a\n" + bytes(range(64))

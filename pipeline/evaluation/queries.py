@@ -141,8 +141,8 @@ def answer_llm(
     graph: SocialSceneGraph, queries: Sequence[Query], reasoner, verbose: bool = False, concurrency: int = 4
 ) -> list[QueryResult]:
     """Ask `reasoner` each query (task `query`, schema `QueryAnswer`); at most two ids kept."""
-    from pipeline.models.base import ReasonerCall
-    from pipeline.models.schemas import QueryAnswer
+    from pipeline.reason.answers import QueryAnswer
+    from pipeline.reason.calls import ReasonerCall
 
     graph_text, glossary = graph_prompt(graph, verbose)
     known = {n.id for n in graph.nodes()}

@@ -1,5 +1,5 @@
 """The model back ends (reasoners) that answer ReaSoN's calls, one interface (`REASONERS`); the
-method's own submodules are `pipeline.reason`.
+method's own submodules, and the interface these implement, are `pipeline.reason`.
 
 `openai` speaks to any OpenAI-compatible Chat Completions server (GPT-5, vLLM or Ollama
 serving Qwen3-VL); `cues` is an offline, deterministic stand-in that plays the same roles
@@ -8,7 +8,7 @@ from what a robot observes.
 
 from __future__ import annotations
 
-from pipeline.models.base import CallOutcome, Reasoner, ReasonerCall, Task
+from pipeline.reason.calls import CallOutcome, Reasoner, ReasonerCall, Task
 
 REASONERS: dict[str, str] = {
     "cues": "pipeline.models.cues:CuesReasoner",

@@ -17,8 +17,7 @@ import math
 
 import numpy as np
 
-from pipeline.models.base import CallOutcome, Reasoner, ReasonerCall
-from pipeline.models.schemas import (
+from pipeline.reason.answers import (
     BehaviourDescription,
     DescribedProposals,
     Descriptions,
@@ -28,6 +27,7 @@ from pipeline.models.schemas import (
     RemoteActivity,
     SolverChoice,
 )
+from pipeline.reason.calls import CallOutcome, Reasoner, ReasonerCall
 from pipeline.reason.observations import FrameContext, PersonCue, SolveContext
 from s3dsg.frames.canonicalize import default_canonicalizer
 

@@ -49,10 +49,10 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from pipeline.config import ReasonerConfig
-from pipeline.models.base import CallOutcome, Reasoner, ReasonerCall
 from pipeline.models.cache import CacheEntry, RunCache, cache_key
 from pipeline.models.json_schema import drop_optional_nulls, strict_schema
 from pipeline.models.prompts import load_prompts
+from pipeline.reason.calls import CallOutcome, Reasoner, ReasonerCall
 from s3dsg.errors import InputError
 from s3dsg.io import describe_validation_error
 

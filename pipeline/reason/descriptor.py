@@ -12,8 +12,8 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-from pipeline.models.base import ReasonerCall
-from pipeline.models.schemas import DescribedProposals, Descriptions, PairRelations, Proposals
+from pipeline.reason.answers import DescribedProposals, Descriptions, PairRelations, Proposals
+from pipeline.reason.calls import ReasonerCall
 from pipeline.reason.consolidate import Observation
 from pipeline.reason.observations import FrameContext
 from pipeline.reason.perception import FramePerception

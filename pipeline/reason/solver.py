@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import json
 
-from pipeline.models.base import ReasonerCall
-from pipeline.models.schemas import SolverChoice
+from pipeline.reason.answers import SolverChoice
+from pipeline.reason.calls import ReasonerCall
 from pipeline.reason.context import Visible
 from pipeline.reason.observations import SolveContext
 

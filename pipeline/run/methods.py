@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable
 
 from pipeline.config import RunConfig
-from pipeline.models.base import CallOutcome, Reasoner, ReasonerCall
+from pipeline.reason.calls import CallOutcome, Reasoner, ReasonerCall
 from pipeline.reason.consolidate import Observation
 from pipeline.reason.context import visible_entities
 from pipeline.reason.descriptor import (
