@@ -15,16 +15,15 @@ import click
 Decorator = Callable[[Callable[..., Any]], Callable[..., Any]]
 
 
-def detections_option() -> Decorator:
-    """`--detections`: a key of `DETECTORS`."""
+def detections_option(**overrides: Any) -> Decorator:
+    """`--detections`: a key of `DETECTORS` (a benchmark passes no default and checks it later)."""
     from pipeline.inputs.detections import DETECTORS
 
+    settings = {"type": click.Choice(sorted(DETECTORS)), "default": "oracle", "show_default": True}
     return click.option(
         "--detections",
-        type=click.Choice(sorted(DETECTORS)),
-        default="oracle",
-        show_default=True,
         help="Detection source: the renderer's masks, or ConceptGraphs' gsa_detections pickles.",
+        **{**settings, **overrides},
     )
 
 
@@ -58,3 +57,83 @@ def voxel_option(default: float) -> Decorator:
 
 def frame_stride_option(**kwargs: Any) -> Decorator:
     return click.option("--frame-stride", type=click.IntRange(1), help="Process every k-th frame.", **kwargs)
+
+
+# -- the model back end: run, query and benchmark -------------------------------------------
+
+REASONER_FLAGS = ("reasoner", "model", "base_url", "api_key_env", "concurrency", "max_retries", "timeout_s",
+                  "prompts_dir")  # fmt: skip
+
+
+def reasoner_options(reasoner: str | None = "cues") -> Decorator:
+    """`--reasoner`, `--model`, `--base-url`, `--api-key-env`, `--concurrency`, `--max-retries`,
+    `--timeout` and `--prompts-dir`, with `ReasonerConfig`'s defaults and `reasoner` as the back end.
+
+    `reasoner=None` gives every flag no default (its help shows the config's): a benchmark's flags
+    then override its `--config` only where given. The back end's name is checked against
+    `REASONERS` where the config is built, so a config file's name is checked too.
+    """
+    from pipeline.config import ReasonerConfig
+    from pipeline.models import REASONERS
+
+    base = ReasonerConfig()
+    unset = reasoner is None
+
+    def option(*names: str, default: Any, **kwargs: Any) -> Decorator:
+        shown = default not in (None, "")
+        if unset:
+            return click.option(*names, default=None, show_default=str(default) if shown else False, **kwargs)
+        return click.option(*names, default=default, show_default=shown, **kwargs)
+
+    declared = [
+        option("--reasoner", default=base.name if unset else reasoner,
+               type=None if unset else click.Choice(sorted(REASONERS)),
+               help="The back end answering the calls: cues (offline) or openai (any OpenAI-compatible "
+               "server)."),
+        option("--model", default=base.model, help="Model name (openai back end), e.g. gpt-5 or "
+               "Qwen/Qwen3-VL-8B-Instruct."),
+        option("--base-url", default=base.base_url,
+               help="OpenAI-compatible server, e.g. http://127.0.0.1:8000/v1 (vLLM) [default: OpenAI's]."),
+        option("--api-key-env", default=base.api_key_env, help="Environment variable holding the API key."),
+        option("--concurrency", type=click.IntRange(1, 256), default=base.concurrency,
+               help="Calls in flight."),
+        option("--max-retries", type=click.IntRange(0, 20), default=base.max_retries,
+               help="Retries of a failed call."),
+        option("--timeout", "timeout_s", type=click.FloatRange(min=0.1), default=base.timeout_s,
+               help="Seconds per call."),
+        option("--prompts-dir", type=click.Path(path_type=Path, file_okay=False), default=base.prompts_dir,
+               help="Your own prompt templates, one per task."),
+    ]  # fmt: skip
+
+    def decorate(command: Callable[..., Any]) -> Callable[..., Any]:
+        for declare in reversed(declared):
+            command = declare(command)
+        return command
+
+    return decorate
+
+
+def reasoner_flags(values: dict[str, Any]) -> dict[str, Any]:
+    """`ReasonerConfig` fields from the flags of `reasoner_options` (a command's keyword arguments)."""
+    flags = {("name" if k == "reasoner" else k): values[k] for k in REASONER_FLAGS}
+    if flags["prompts_dir"] is not None:
+        flags["prompts_dir"] = str(flags["prompts_dir"])
+    return flags
+
+
+# -- head observations: run and benchmark ------------------------------------------------------
+
+
+def heads_option(**kwargs: Any) -> Decorator:
+    return click.option(
+        "--heads", help="Head source: oracle (the render's files) or file (--heads-dir).", **kwargs
+    )
+
+
+def head_noise_option(**kwargs: Any) -> Decorator:
+    return click.option(
+        "--head-noise-deg",
+        type=click.FloatRange(0, 180),
+        help="Gaussian angular noise on oracle heads, degrees (seeded by --seed).",
+        **kwargs,
+    )

@@ -10,7 +10,15 @@ from pathlib import Path
 
 import click
 
-from pipeline.cli_options import frame_stride_option, voxel_option
+from pipeline.cli_options import (
+    detections_option,
+    frame_stride_option,
+    head_noise_option,
+    heads_option,
+    reasoner_flags,
+    reasoner_options,
+    voxel_option,
+)
 from pipeline.run.methods import METHODS
 from s3dsg.cli.options import seed_option
 
@@ -116,14 +124,7 @@ def _pair(runs: tuple[Path, ...], values: tuple, flag: str) -> list[tuple[Path, 
     show_default=True,
     help="llm: a model reads the graph; all/fav: feature baselines over every node / people only.",
 )
-@click.option("--reasoner", "reasoner_name", default="openai", show_default=True, help="Reasoner (llm).")
-@click.option("--model", default="", help="Model name (llm), e.g. gpt-5.")
-@click.option("--base-url", help="OpenAI-compatible server (llm), e.g. http://127.0.0.1:8000/v1.")
-@click.option("--api-key-env", default="OPENAI_API_KEY", show_default=True, help="Variable holding the key.")
-@click.option("--concurrency", type=click.IntRange(1, 256), default=4, show_default=True)
-@click.option("--max-retries", type=click.IntRange(0, 20), default=4, show_default=True)
-@click.option("--timeout", "timeout_s", type=click.FloatRange(min=0.1), default=120.0, show_default=True)
-@click.option("--prompts-dir", type=click.Path(path_type=Path, file_okay=False), help="Your own templates.")
+@reasoner_options(reasoner="openai")  # --method llm
 @click.option("--verbose-graph", is_flag=True, help="Give the LLM ConceptGraphs-style verbose JSON instead.")
 @click.option(
     "--encoder",
@@ -142,14 +143,6 @@ def query(
     dataset: Path,
     queries_path: Path | None,
     method: str,
-    reasoner_name: str,
-    model: str,
-    base_url: str | None,
-    api_key_env: str,
-    concurrency: int,
-    max_retries: int,
-    timeout_s: float,
-    prompts_dir: Path | None,
     verbose_graph: bool,
     encoder: str,
     checkpoint: Path | None,
@@ -157,6 +150,7 @@ def query(
     out: Path | None,
     voxel: float,
     iou_threshold: float,
+    **reasoner,
 ) -> None:
     """Answer DATASET's social scene understanding queries from RUN's graph and score them (table IV)."""
     from pipeline.evaluation import queries as q
@@ -175,19 +169,17 @@ def query(
         from pipeline.config import ReasonerConfig
         from pipeline.models import make_reasoner
 
-        templates = prompts_dir or (q.VERBOSE_PROMPTS if verbose_graph else None)
-        config = ReasonerConfig(
-            name=reasoner_name, model=model, base_url=base_url, api_key_env=api_key_env,
-            concurrency=concurrency, max_retries=max_retries, timeout_s=timeout_s,
-            prompts_dir=str(templates) if templates else None,
-        )  # fmt: skip
-        reasoner = make_reasoner(reasoner_name, config=config, cache_dir=out / "cache")
+        flags = reasoner_flags(reasoner)
+        if flags["prompts_dir"] is None and verbose_graph:
+            flags["prompts_dir"] = str(q.VERBOSE_PROMPTS)
+        config = ReasonerConfig(**flags)
+        model = make_reasoner(config.name, config=config, cache_dir=out / "cache")
         try:
-            results = q.answer_llm(run.graph, qfile.queries, reasoner, verbose_graph, concurrency)
+            results = q.answer_llm(run.graph, qfile.queries, model, verbose_graph, config.concurrency)
         finally:
-            reasoner.close()
+            model.close()
         graph_chars = len(q.graph_prompt(run.graph, verbose_graph)[0])
-        answerer = {"reasoner": reasoner_name, "model": model or "-",
+        answerer = {"reasoner": config.name, "model": config.model or "-",
                     "graph": "verbose" if verbose_graph else "compact"}  # fmt: skip
     else:
         if verbose_graph:
@@ -219,14 +211,10 @@ def query(
 @click.option("--out", required=True, type=click.Path(path_type=Path, file_okay=False), help="Output folder.")
 @click.option("--config", "config_path", type=click.Path(path_type=Path, dir_okay=False),
               help="A RunConfig JSON as the base (flags below override it).")  # fmt: skip
-@click.option("--reasoner", help="Reasoner back end (cues, openai) [default: cues].")
-@click.option("--model", help="Model name (openai back end).")
-@click.option("--base-url", help="OpenAI-compatible server.")
-@click.option("--api-key-env", help="Variable holding the key [default: OPENAI_API_KEY].")
-@click.option("--concurrency", type=click.IntRange(1, 256), help="Calls in flight per run [default: 4].")
-@click.option("--detections", help="Detector [default: oracle].")
-@click.option("--heads", help="Head source [default: oracle].")
-@click.option("--head-noise-deg", type=click.FloatRange(0, 180), help="Noise on oracle heads (deg).")
+@reasoner_options(reasoner=None)
+@detections_option(type=None, default=None, show_default="oracle")
+@heads_option(show_default="oracle")
+@head_noise_option(show_default="0.0")
 @seed_option(help="Seeds head noise.")
 @frame_stride_option()
 @click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
@@ -240,11 +228,6 @@ def benchmark(
     methods: str,
     out: Path,
     config_path: Path | None,
-    reasoner: str | None,
-    model: str | None,
-    base_url: str | None,
-    api_key_env: str | None,
-    concurrency: int | None,
     detections: str | None,
     heads: str | None,
     head_noise_deg: float | None,
@@ -254,6 +237,7 @@ def benchmark(
     queries: bool,
     voxel: float,
     iou_threshold: float,
+    **reasoner,
 ) -> None:
     """Run METHODS on every dataset (resuming finished runs), evaluate, write tables II-IV and f1.png."""
     import time
@@ -265,8 +249,7 @@ def benchmark(
     config = read_model(config_path, RunConfig) if config_path else RunConfig()
     top = {"detections": detections, "heads": heads, "head_noise_deg": head_noise_deg, "seed": seed,
            "frame_stride": frame_stride}  # fmt: skip
-    sub = {"name": reasoner, "model": model, "base_url": base_url, "api_key_env": api_key_env,
-           "concurrency": concurrency}  # fmt: skip
+    sub = reasoner_flags(reasoner)
     data = config.model_dump()
     data.update({k: v for k, v in top.items() if v is not None})
     data["reasoner"].update({k: v for k, v in sub.items() if v is not None})

@@ -6,7 +6,16 @@ from pathlib import Path
 
 import click
 
-from pipeline.cli_options import detections_dir_option, detections_option, frame_stride_option, variant_option
+from pipeline.cli_options import (
+    detections_dir_option,
+    detections_option,
+    frame_stride_option,
+    head_noise_option,
+    heads_option,
+    reasoner_flags,
+    reasoner_options,
+    variant_option,
+)
 from pipeline.config import RunConfig
 from pipeline.run.methods import METHODS
 from s3dsg.cli.options import seed_option
@@ -32,48 +41,16 @@ def _choices(table: str) -> list[str]:
 @detections_option()
 @detections_dir_option()
 @variant_option()
-@click.option(
-    "--heads",
-    type=click.Choice(_choices("pipeline.inputs.heads:HEAD_SOURCES")),
-    default="oracle",
-    show_default=True,
+@heads_option(
+    type=click.Choice(_choices("pipeline.inputs.heads:HEAD_SOURCES")), default="oracle", show_default=True
 )
 @click.option(
     "--heads-dir", type=click.Path(path_type=Path), help="Folder of %06d.json head files (--heads file)."
 )
-@click.option(
-    "--head-noise-deg",
-    type=click.FloatRange(0, 180),
-    default=0.0,
-    show_default=True,
-    help="Gaussian angular noise on oracle heads (seeded by --seed).",
-)
+@head_noise_option(default=0.0, show_default=True)
 @seed_option(help="Seeds the noise on oracle heads and nothing else.", default=0, show_default=True)
 @click.option("--method", type=click.Choice(list(METHODS)), default="reason", show_default=True)
-@click.option(
-    "--reasoner",
-    type=click.Choice(_choices("pipeline.models:REASONERS")),
-    default="cues",
-    show_default=True,
-)
-@click.option(
-    "--model", default="", help="Model name (openai back end), e.g. gpt-5 or Qwen/Qwen3-VL-8B-Instruct."
-)
-@click.option("--base-url", help="OpenAI-compatible server, e.g. http://127.0.0.1:8000/v1 (vLLM).")
-@click.option("--api-key-env", default="OPENAI_API_KEY", show_default=True, help="Variable holding the key.")
-@click.option(
-    "--concurrency", type=click.IntRange(1, 256), default=4, show_default=True, help="Calls in flight."
-)
-@click.option("--max-retries", type=click.IntRange(0, 20), default=4, show_default=True)
-@click.option(
-    "--timeout",
-    "timeout_s",
-    type=click.FloatRange(min=0.1),
-    default=120.0,
-    show_default=True,
-    help="Seconds per call.",
-)
-@click.option("--prompts-dir", type=click.Path(path_type=Path), help="Your own prompt templates.")
+@reasoner_options()
 @frame_stride_option(default=1, show_default=True)
 @click.option("--markers/--no-markers", default=False, help="Write the marker images.")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
@@ -90,17 +67,10 @@ def run(
     head_noise_deg,
     seed,
     method,
-    reasoner,
-    model,
-    base_url,
-    api_key_env,
-    concurrency,
-    max_retries,
-    timeout_s,
-    prompts_dir,
     frame_stride,
     markers,
     quiet,
+    **reasoner,
 ) -> None:
     """Run ReaSoN (or a baseline) on DATASET and write graph.json, relationships.json, trace.jsonl,
     run.json and node clouds into --out."""
@@ -119,17 +89,7 @@ def run(
         "frame_stride": frame_stride,
         "markers": markers,
     }
-    reasoner_flags = {
-        "name": reasoner,
-        "model": model,
-        "base_url": base_url,
-        "api_key_env": api_key_env,
-        "concurrency": concurrency,
-        "max_retries": max_retries,
-        "timeout_s": timeout_s,
-        "prompts_dir": str(prompts_dir) if prompts_dir else None,
-    }
-    config = build_config(click.get_current_context(), config_path, flags, reasoner_flags)
+    config = build_config(click.get_current_context(), config_path, flags, reasoner_flags(reasoner))
     result = run_pipeline(dataset, out, config, progress=not quiet)
     info = result.info
     per_frame = sum(info.pipeline_seconds_per_frame) / max(1, len(info.pipeline_seconds_per_frame))
@@ -142,7 +102,7 @@ def run(
     )
 
 
-def build_config(ctx: click.Context, path: Path | None, flags: dict, reasoner_flags: dict) -> RunConfig:
+def build_config(ctx: click.Context, path: Path | None, flags: dict, reasoner: dict) -> RunConfig:
     """The file's settings (if any), then every flag the user gave on the command line."""
     from pydantic import ValidationError
 
@@ -151,16 +111,14 @@ def build_config(ctx: click.Context, path: Path | None, flags: dict, reasoner_fl
 
     data = read_config_file(path) if path else {}
     source = {}
-    for key in (*flags, *reasoner_flags):
+    for key in (*flags, *reasoner):
         param = "reasoner" if key == "name" else key  # the reasoner's name is the --reasoner flag
         source[key] = ctx.get_parameter_source(param) if param in ctx.params else None
     given = {
         k: v for k, v in flags.items() if not path or source[k] == click.core.ParameterSource.COMMANDLINE
     }
     given_r = {
-        k: v
-        for k, v in reasoner_flags.items()
-        if not path or source[k] == click.core.ParameterSource.COMMANDLINE
+        k: v for k, v in reasoner.items() if not path or source[k] == click.core.ParameterSource.COMMANDLINE
     }
     try:
         return RunConfig.model_validate(

@@ -7,12 +7,13 @@ from typing import Any
 
 import click
 
-# numpy's SeedSequence takes any non-negative integer; OMPL's seed is a 32-bit signed int.
-MAX_SEED = 2**63 - 1
-
 
 def seed_option(
-    help: str = "The run's one seed.", *, maximum: int = MAX_SEED, **kwargs: Any
+    help: str = "The run's one seed.", *, maximum: int | None = None, **kwargs: Any
 ) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """`--seed`: a non-negative integer (every random choice of the command derives from it)."""
+    """`--seed`: a non-negative integer (every random choice of the command derives from it).
+
+    No upper bound by default: numpy's SeedSequence takes any; a library with a narrower seed
+    (OMPL's is a 32-bit signed int) passes its `maximum`.
+    """
     return click.option("--seed", type=click.IntRange(0, maximum), help=help, **kwargs)
