@@ -25,8 +25,8 @@ import numpy as np
 
 def compose_home(out: Path, seed: int) -> Path:
     from s3dsg.io import write_model
-    from synth.compose import compose
     from synth.config import load_config
+    from synth.home.compose import compose
 
     record = compose(load_config("benchmark"), seed).record
     write_model(out / "scene.json", record)

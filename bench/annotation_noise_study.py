@@ -57,8 +57,8 @@ class Counts:
 def compose_scenes(out: Path, n: int, preset: str) -> list[Path]:
     """`n` composed homes (seeds 0, 1, ...), each a folder with scene.json and relationships.json."""
     from s3dsg.io import write_model
-    from synth.compose import compose
     from synth.config import load_config
+    from synth.home.compose import compose
     from synth.layout import InvalidDraw
 
     config, folders, seed = load_config(preset), [], 0

@@ -38,7 +38,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from s3dsg.errors import InputError
-    from synth.benchmark import run_benchmark, with_frames
+    from synth.batch.runner import run_benchmark, with_frames
     from synth.config import load_config
 
     config = with_frames(load_config(args.preset), args.frames)
@@ -99,7 +99,7 @@ def ray_noop(config, tasks: int, workers: int) -> dict[str, float]:
     scene's job (the first wave starts the worker processes) and shut-down."""
     import ray
 
-    from synth.executors.base import SceneJob
+    from synth.batch.executors.base import SceneJob
 
     out = Path("/nonexistent")
     jobs = [SceneJob(index=i, name=f"s{i}", seed=i, config=config, out=out) for i in range(tasks)]

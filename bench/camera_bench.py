@@ -4,9 +4,9 @@
         [--frames 300] [--width 640 --height 480] [--every 1] [--json out.json]
 
 For every seed: compose the home, plan the camera path exactly as `s3dsg synth generate` does
-(`synth.generate.plan_camera`, the same random stream), then render only the flat segmentation
+(`synth.generation.generate.plan_camera`, the same random stream), then render only the flat segmentation
 pass with its depth (no colour pass, no files) for every `--every`-th frame and measure, with
-`synth.camera_stats`: frames showing a person (300+ px), bare-structure frames (over 90% wall,
+`synth.checks.camera_stats`: frames showing a person (300+ px), bare-structure frames (over 90% wall,
 floor, ceiling, door, window) and near frames (over half the pixels nearer than 0.4 m).
 """
 
@@ -20,14 +20,10 @@ from pathlib import Path
 import click
 
 # Imported up front, so a run measures the code as it was when it started.
-import synth.assets.procedural
-import synth.people_stage
-import synth.render
-import synth.trajectory  # noqa: F401
-from synth.camera_stats import FrameFigures, combine, frame_figures, lookups, remote_pairs, summarize
-from synth.compose import compose
+from synth.checks.camera_stats import FrameFigures, combine, frame_figures, lookups, remote_pairs, summarize
 from synth.config import load_config
-from synth.generate import plan_camera
+from synth.generation.generate import plan_camera
+from synth.home.compose import compose
 from synth.render.ids import id_tables, semantic_lookup
 
 
@@ -59,7 +55,13 @@ def head() -> str:
             ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
         )
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "synth/trajectory.py", "synth/assets/procedural/structure.py"],
+            [
+                "git",
+                "status",
+                "--porcelain",
+                "synth/camera_path/trajectory.py",
+                "synth/assets/procedural/structure.py",
+            ],
             capture_output=True,
             text=True,
             check=True,

@@ -19,9 +19,9 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     args = parser.parse_args()
 
-    from synth.compose import compose
     from synth.config import load_config
-    from synth.output import write_composed
+    from synth.home.compose import compose
+    from synth.home.output import write_composed
     from synth.people.body import get_model
 
     t0 = time.perf_counter()

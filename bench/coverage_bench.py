@@ -5,7 +5,7 @@ Run:
   .venv/bin/python bench/coverage_bench.py --batch 8 --batch-seed 0 [--render]
 
 `--seeds` composes the preset at those seeds with its config unchanged; `--batch` composes
-`synth.batch.plan_batch(preset, N, seed)`, each scene with its own seed and config. With
+`synth.batch.scene_plans.plan_batch(preset, N, seed)`, each scene with its own seed and config. With
 `--render` each home's camera path (as `generate` plans it) is rendered, segmentation pass
 only, to count remote relations whose subject and target never both show in one frame.
 Prints per-scene lines, the summed `CoverageStats` and the targets it misses.
@@ -29,16 +29,16 @@ def main() -> None:
     args = parser.parse_args()
 
     from s3dsg.errors import InputError
-    from synth.compose import compose
+    from synth.checks.coverage import coverage_stats, scene_visibility
     from synth.config import load_config
-    from synth.coverage import coverage_stats, scene_visibility
+    from synth.home.compose import compose
 
     config = load_config(args.preset)
     if args.frames:
         camera = config.camera.model_copy(update={"frames": args.frames})
         config = config.model_copy(update={"camera": camera})
     if args.batch:
-        from synth.batch import plan_batch
+        from synth.batch.scene_plans import plan_batch
 
         plans = [(p.seed, p.config) for p in plan_batch(config, args.batch, args.batch_seed)]
     else:

@@ -3,7 +3,7 @@
 Run: .venv/bin/python bench/navigation_bench.py [--homes 3] [--pairs 20] [--across 5] [--seed 0]
      [--batches N] [--scenes DIR] [--json out.json]
 
-Composes benchmark homes (`synth.compose.compose(load_config('benchmark'), seed)` for seeds
+Composes benchmark homes (`synth.home.compose.compose(load_config('benchmark'), seed)` for seeds
 0, 1, 2, ..., no rendering) and keeps the first `--homes` with a conversation (a
 person-to-person SPEAK, LISTEN or INTERACT edge). In each it plans both paths with the
 default NavigationConfig on the ground-truth graph and the scene's occupancy, for `--pairs`
@@ -34,8 +34,8 @@ def conversation_homes(count: int, cache: Path | None):
     """
     from s3dsg.io import read_model, write_model
     from s3dsg.scene import SceneRecord
-    from synth.compose import compose
     from synth.config import load_config
+    from synth.home.compose import compose
 
     config = load_config("benchmark")
     seed = 0

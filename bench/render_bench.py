@@ -4,7 +4,7 @@
         [--memory-frames 1000] [--workers 1]
 
 1. bare: the same scene and camera path, only the two render passes per frame (colour, segmentation);
-2. job: `synth.generate.generate` at 640x480 into a temporary folder (everything: compose, frames,
+2. job: `synth.generation.generate.generate` at 640x480 into a temporary folder (everything: compose, frames,
    point clouds, queries, contact sheet, manifest); figures per frame and the ratio to (1);
 3. memory: the job at 160x120 over `--memory-frames` frames, RSS after frame 100 and at the end.
 """
@@ -51,8 +51,8 @@ def sized(config, width: int, height: int, frames: int):
 
 def bare_render(config, seed: int) -> tuple[float, int, int]:
     """Seconds of bare render calls over the planned path; frames; triangles."""
-    from synth.compose import compose
-    from synth.generate import plan_camera
+    from synth.generation.generate import plan_camera
+    from synth.home.compose import compose
     from synth.render.ids import id_tables, semantic_lookup
     from synth.render.renderer import FrameRenderer
     from synth.render.scene import triangle_count
@@ -72,7 +72,7 @@ def bare_render(config, seed: int) -> tuple[float, int, int]:
 
 def memory_run(config, seed: int, workers: int) -> dict[int, float]:
     """RSS (MiB) after 100 frames and after the last, over a whole job."""
-    import synth.generate as gen
+    import synth.generation.generate as gen
 
     marks: dict[int, float] = {}
     frames = config.camera.frames
@@ -107,7 +107,7 @@ def memory_run(config, seed: int, workers: int) -> dict[int, float]:
 @click.option("--workers", default=1, show_default=True, type=int)
 def main(preset: str, seed: int, frames: int, memory_frames: int, workers: int) -> None:
     from synth.config import load_config
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     base = load_config(preset)
     config = sized(base, 640, 480, frames)

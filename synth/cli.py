@@ -40,10 +40,10 @@ def compose_scene(preset: str, seed: int, out_dir: Path, config_path: Path | Non
     import time
 
     from s3dsg.errors import InputError
-    from synth.compose import compose
     from synth.config import load_config
+    from synth.home.compose import compose
+    from synth.home.output import write_composed
     from synth.layout import InvalidDraw
-    from synth.output import write_composed
 
     if seed < 0:
         raise click.BadParameter("must be a non-negative integer", param_hint="--seed")
@@ -86,7 +86,7 @@ def generate_dataset(preset, seed, out_dir, config_path, frames, width, height, 
     """Compose, render, write, export and validate a dataset; resumes an interrupted run."""
     from s3dsg.errors import InputError
     from synth.config import load_config
-    from synth.generate import generate
+    from synth.generation.generate import generate
     from synth.layout import InvalidDraw
 
     if seed < 0:
@@ -123,7 +123,7 @@ def generate_dataset(preset, seed, out_dir, config_path, frames, width, height, 
 def benchmark_batch(scenes, seed, out_dir, preset, config_path, frames, formats, executor, workers,
                     ray_address, retries) -> None:  # fmt: skip
     """Generate a batch of datasets, one per scene, and summarise it; resumes per scene."""
-    from synth.benchmark import run_benchmark, with_frames
+    from synth.batch.runner import run_benchmark, with_frames
     from synth.config import load_config
 
     config = with_frames(load_config(preset, config_path), frames)
@@ -164,7 +164,7 @@ def _report(result) -> None:
 @click.argument("dataset", type=click.Path(path_type=Path))
 def validate_dataset_command(dataset: Path) -> None:
     """Check a dataset: files decode, counts agree, depth fits the poses, ids and answers exist."""
-    from synth.validate import validate_dataset
+    from synth.checks.dataset_contract import validate_dataset
 
     problems = validate_dataset(dataset)
     if problems:
@@ -172,7 +172,7 @@ def validate_dataset_command(dataset: Path) -> None:
             click.echo(f"problem: {problem}", err=True)
         raise click.exceptions.Exit(1)
     click.echo(f"{dataset}: valid")
-    from synth.validate import figure_lines
+    from synth.checks.dataset_contract import figure_lines
 
     for line in figure_lines(dataset):
         click.echo(f"  {line}")
@@ -184,7 +184,7 @@ def validate_dataset_command(dataset: Path) -> None:
 @click.option("--port", type=click.IntRange(1, 65535), default=8080, show_default=True)
 def view_dataset(dataset: Path, host: str, port: int) -> None:
     """Serve a viser page with the point cloud, boxes, people, relations, trajectory and frames."""
-    from synth.view import serve_dataset
+    from synth.viewers.dataset_viewer import serve_dataset
 
     click.echo(f"serving {dataset} at http://{host}:{port} (Ctrl-C to stop)")
     serve_dataset(dataset, host=host, port=port, block=True)

@@ -17,8 +17,8 @@ from s3dsg.errors import InputError
 from s3dsg.frames.canonicalize import canonicalize
 from s3dsg.frames.inventory import BENCHMARK_FRAMES, default_inventory
 from s3dsg.io import write_model
-from synth.compose import compose
 from synth.config import load_config
+from synth.home.compose import compose
 
 NAMES = [f"sim0{i}" for i in range(1, 10)]
 

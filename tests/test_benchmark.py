@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from s3dsg.cli import run
-from synth.executors.base import KILL_AFTER_FRAMES, KILL_HOOK_ENV
+from synth.batch.executors.base import KILL_AFTER_FRAMES, KILL_HOOK_ENV
 
 SEED = 2  # both tiny scenes of batch seed 2 compose and plan a path at 6 frames
 FRAMES = 6
@@ -21,7 +21,7 @@ SCENES = 2
 
 @pytest.fixture(scope="module")
 def config():
-    from synth.benchmark import with_frames
+    from synth.batch.runner import with_frames
     from synth.config import load_config
 
     cfg = with_frames(load_config("tiny"), FRAMES)
@@ -39,7 +39,7 @@ def tree_hashes(root: Path) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def local_batch(tmp_path_factory, config):
     """A two-scene batch on two local processes; scene 1's worker dies mid-scene once."""
-    from synth.benchmark import run_benchmark
+    from synth.batch.runner import run_benchmark
 
     root = tmp_path_factory.mktemp("local")
     marker = root / "killed"
@@ -68,7 +68,7 @@ def test_local_executor_redoes_a_killed_scene(local_batch) -> None:
 
 def test_ray_makes_the_same_datasets_and_redoes_a_killed_scene(local_batch, tmp_path, monkeypatch, config):
     ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install .[ray])")
-    from synth.benchmark import run_benchmark
+    from synth.batch.runner import run_benchmark
 
     local_out, _, _ = local_batch
     marker = tmp_path / "killed"
@@ -86,7 +86,7 @@ def test_ray_makes_the_same_datasets_and_redoes_a_killed_scene(local_batch, tmp_
 
 
 def test_rerun_skips_finished_scenes_and_finishes_the_rest(local_batch, tmp_path, config) -> None:
-    from synth.benchmark import run_benchmark
+    from synth.batch.runner import run_benchmark
 
     out, _, _ = local_batch
     copy = tmp_path / "batch"

@@ -14,8 +14,8 @@ CAMERA_MARGIN_M = 0.1  # the camera (and the robot's body below it) keeps this f
 
 @pytest.fixture(scope="module")
 def benchmark():
-    from synth.compose import compose
     from synth.config import load_config
+    from synth.home.compose import compose
 
     config = load_config("benchmark")
     return config, compose(config, SEED)
@@ -23,7 +23,7 @@ def benchmark():
 
 @pytest.fixture(scope="module")
 def trajectory(benchmark):
-    from synth.generate import plan_camera
+    from synth.generation.generate import plan_camera
 
     config, scene = benchmark
     return plan_camera(scene.record, config, SEED)
@@ -158,7 +158,7 @@ def test_path_goes_through_open_doors(benchmark, trajectory) -> None:
 
 
 def test_same_seed_same_path(benchmark, trajectory) -> None:
-    from synth.generate import plan_camera
+    from synth.generation.generate import plan_camera
 
     config, scene = benchmark
     again = plan_camera(scene.record, config, SEED)
@@ -171,7 +171,7 @@ def test_same_seed_same_path(benchmark, trajectory) -> None:
 def test_frame_figures_thresholds() -> None:
     """The thresholds as issue 11 words them, on hand-made 640x480 masks."""
     from s3dsg.dataset import InstanceEntry, InstanceTable
-    from synth.camera_stats import frame_figures, lookups, summarize
+    from synth.checks.camera_stats import frame_figures, lookups, summarize
 
     table = InstanceTable(
         instances=[
@@ -207,7 +207,7 @@ def test_frame_figures_thresholds() -> None:
 @pytest.fixture(scope="module")
 def rendered(benchmark, tmp_path_factory):
     """The benchmark home rendered over a short sequence at 160x120 (its composed scene reused)."""
-    import synth.generate as gen
+    import synth.generation.generate as gen
 
     config, scene = benchmark
     camera = config.camera.model_copy(update={"width": 160, "height": 120, "frames": FRAMES})
@@ -225,7 +225,7 @@ def rendered(benchmark, tmp_path_factory):
 
 def test_camera_figures_of_a_rendered_benchmark_scene(rendered, capsys) -> None:
     from s3dsg.cli import run
-    from synth.camera_stats import camera_stats
+    from synth.checks.camera_stats import camera_stats
 
     stats = camera_stats(rendered)
     assert stats.frames == FRAMES

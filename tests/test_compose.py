@@ -11,8 +11,8 @@ import pytest
 
 from s3dsg.cli import run
 from s3dsg.scene import SceneRecord
-from synth.compose import compose_layout, stage_generators
 from synth.config import load_config
+from synth.home.compose import compose_layout, stage_generators
 
 SUPPORT_FRAMES = {"SIT", "STAND", "LIE"}
 LOOKED_AT = {"SEE", "READ", "USE", "COOK"}
@@ -231,8 +231,8 @@ def merged(parts):
 def test_bodies_do_not_pass_into_furniture_or_each_other(tiny: Path, record: SceneRecord) -> None:
     from scipy.spatial import cKDTree
 
+    from synth.home.people_stage import SUPPORT_ALLOWANCE
     from synth.people.place import penetration_depth, prepare_obstacle
-    from synth.people_stage import SUPPORT_ALLOWANCE
     from synth.usd import read_stage
 
     _, geometry = read_stage(tiny / "scene.usda")

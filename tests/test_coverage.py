@@ -10,9 +10,9 @@ from dataset_fixture import make_dataset
 
 from s3dsg.frames.inventory import BENCHMARK_FRAMES
 from s3dsg.relations import Relation
-from synth.batch import plan_batch, scene_seed
+from synth.batch.scene_plans import plan_batch, scene_seed
+from synth.checks.coverage import CoverageTargets, coverage_stats, covisible, read_dataset
 from synth.config import SynthConfig, load_config
-from synth.coverage import CoverageTargets, coverage_stats, covisible, read_dataset
 
 
 def _config(rooms: list[str], people: tuple[int, int], **people_extra) -> SynthConfig:
@@ -95,7 +95,7 @@ def test_coverage_stats_counts_frames_shares_and_never_covisible(tmp_path: Path)
 
 
 def test_validate_prints_the_coverage(tmp_path: Path) -> None:
-    from synth.validate import figure_lines
+    from synth.checks.dataset_contract import figure_lines
 
     lines = figure_lines(make_dataset(tmp_path / "d"))
     coverage = [line for line in lines if line.startswith("coverage:")]
@@ -130,7 +130,7 @@ def _relation(record, subject: str, frame: str) -> Relation:
 @pytest.fixture(scope="module")
 def new_scenarios():
     """Homes asked for the new scenarios: (record, {scenario: its people})."""
-    from synth.compose import compose
+    from synth.home.compose import compose
 
     rooms = ["living_room", "kitchen", "bedroom"]
     asks = [
@@ -184,7 +184,7 @@ def test_new_scenarios_place_valid_people(new_scenarios) -> None:
 
 
 def test_a_planned_batch_of_composed_homes_covers_its_frames() -> None:
-    from synth.compose import compose
+    from synth.home.compose import compose
 
     config = _config(["living_room", "kitchen", "bedroom"], (3, 5))
     plans = plan_batch(config, 3, 0)

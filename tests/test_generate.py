@@ -30,7 +30,7 @@ def config():
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory, config) -> Path:
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     out = tmp_path_factory.mktemp("dataset")
     result = generate(config, SEED, out, formats=[], progress=False)
@@ -42,7 +42,7 @@ def dataset(tmp_path_factory, config) -> Path:
 @pytest.fixture
 def cached_compose(monkeypatch, config):
     """Later runs reuse one composed scene (compose is deterministic and tested on its own)."""
-    import synth.generate as gen
+    import synth.generation.generate as gen
 
     scene = _composed(config)
     monkeypatch.setattr(gen, "scene_for", lambda *args: scene)
@@ -52,7 +52,7 @@ _SCENES: dict[int, object] = {}
 
 
 def _composed(config):
-    from synth.compose import compose
+    from synth.home.compose import compose
 
     if SEED not in _SCENES:
         _SCENES[SEED] = compose(config, SEED)
@@ -233,14 +233,14 @@ def test_masks_lie_on_their_entities(dataset):
 
 
 def test_same_seed_same_bytes(dataset, tmp_path, config):
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     generate(config, SEED, tmp_path, formats=[], progress=False)
     assert tree_hashes(tmp_path) == tree_hashes(dataset)
 
 
 def test_resume_gives_the_uninterrupted_bytes(dataset, tmp_path, config, cached_compose):
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     partial = generate(config, SEED, tmp_path, formats=[], progress=False, stop_after=7)
     assert not partial.complete and partial.rendered == 7
@@ -255,7 +255,7 @@ def test_resume_gives_the_uninterrupted_bytes(dataset, tmp_path, config, cached_
 
 
 def test_other_seed_or_config_is_refused(dataset, config):
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     with pytest.raises(InputError, match=f"seed {SEED}"):
         generate(config, SEED + 1, dataset, formats=[], progress=False)
@@ -266,7 +266,7 @@ def test_other_seed_or_config_is_refused(dataset, config):
 
 
 def test_unknown_export_format_is_refused(tmp_path, config):
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     with pytest.raises(InputError, match="known: "):
         generate(config, SEED, tmp_path, formats=["no_such_format"], progress=False)
@@ -274,7 +274,7 @@ def test_unknown_export_format_is_refused(tmp_path, config):
 
 
 def test_two_workers_give_the_same_bytes(dataset, tmp_path, config, cached_compose):
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     result = generate(config, SEED, tmp_path, formats=[], workers=2, progress=False)
     assert result.complete and result.rendered == FRAMES
@@ -282,7 +282,7 @@ def test_two_workers_give_the_same_bytes(dataset, tmp_path, config, cached_compo
 
 
 def test_contiguous_chunks():
-    from synth.generate import contiguous_chunks
+    from synth.generation.generate import contiguous_chunks
 
     assert contiguous_chunks(list(range(5)), 2) in ([[0, 1, 2], [3, 4]], [[0, 1], [2, 3, 4]])
     assert contiguous_chunks([1], 4) == [[1]]
@@ -294,7 +294,7 @@ def test_render_an_edited_stage(dataset, tmp_path, config):
     """`scene_path` renders a USD stage (here the dataset's own, unedited): same views, still faces."""
     from s3dsg.codecs import read_png16
     from s3dsg.scene import SceneRecord
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     result = generate(config, SEED, tmp_path, formats=[], progress=False, scene_path=dataset / "scene.usda")
     assert result.complete and result.rendered == FRAMES

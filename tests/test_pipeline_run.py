@@ -22,7 +22,7 @@ SEED = 5
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory) -> Path:
     from synth.config import load_config
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     cfg = load_config("tiny")
     config = cfg.model_copy(

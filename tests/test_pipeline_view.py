@@ -180,7 +180,7 @@ def test_arcs_rise_between_their_ends_and_dash_when_remote() -> None:
 
 
 def test_frame_colours_are_fixed_and_shared_with_the_dataset_viewer() -> None:
-    from synth.plan import FRAME_COLOURS as SYNTH
+    from synth.viewers.plan_image import FRAME_COLOURS as SYNTH
 
     assert FRAME_COLOURS == SYNTH
     assert frame_colour("SEE") == hex_rgb(SYNTH["SEE"]) == (0x1F, 0x77, 0xB4)

@@ -9,9 +9,9 @@ import pytest
 
 from s3dsg.queries import QueriesFile
 from s3dsg.scene import SceneRecord
-from synth.compose import compose
 from synth.config import load_config
-from synth.queries import (
+from synth.home.compose import compose
+from synth.home.ground_truth_queries import (
     MARGIN_M,
     MARGIN_RATIO,
     NEXT_TO_M,

@@ -142,8 +142,8 @@ def test_instance_colours_round_trip():
 
 @pytest.fixture(scope="module")
 def talking_scene():
-    from synth.compose import compose
     from synth.config import SynthConfig, load_config
+    from synth.home.compose import compose
 
     # the scene asks for a conversation by name, so scenario drawing elsewhere cannot take it away
     data = load_config("tiny").model_dump()
@@ -218,7 +218,7 @@ def test_importing_the_package_loads_no_renderer():
     import sys
 
     code = (
-        "import sys, synth.render, synth.generate, synth.contact_sheet; "
+        "import sys, synth.render, synth.generation.generate, synth.generation.contact_sheet; "
         "print(sorted(m for m in ('pyrender', 'cv2', 'OpenEXR', 'OpenGL') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

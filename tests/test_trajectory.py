@@ -6,9 +6,7 @@ import numpy as np
 import pytest
 
 from s3dsg.scene import SceneRecord
-from synth.compose import compose
-from synth.config import load_config
-from synth.trajectory import (
+from synth.camera_path.trajectory import (
     MIN_FRAMES_SEEN,
     SPEED,
     TURN_RATE,
@@ -20,6 +18,8 @@ from synth.trajectory import (
     plan_trajectory,
     sees,
 )
+from synth.config import load_config
+from synth.home.compose import compose
 
 
 @pytest.fixture(scope="module")
@@ -86,14 +86,14 @@ def split_room() -> tuple[SceneRecord, object]:
     """Scene 6 of the small preset's batch seed 0: the bedroom holds one person at one end and
     two at the other, which no single view holds. The planner used to watch the pair only and
     fail at 10 and at 60 frames."""
-    from synth.batch import plan_batch
+    from synth.batch.scene_plans import plan_batch
 
     plan = plan_batch(load_config("small"), 8, 0)[6]
     return compose(plan.config, plan.seed).record, plan.config
 
 
 def test_a_room_one_view_cannot_hold_is_watched_group_by_group(split_room) -> None:
-    from synth.trajectory import _route
+    from synth.camera_path.trajectory import _route
 
     record, config = split_room
     grid = Grid.of(record)
@@ -111,7 +111,7 @@ def test_a_room_one_view_cannot_hold_is_watched_group_by_group(split_room) -> No
 
 @pytest.mark.parametrize("frames", [10, 60])
 def test_short_sequences_still_see_everyone(split_room, frames: int) -> None:
-    from synth.benchmark import with_frames
+    from synth.batch.runner import with_frames
 
     record, config = split_room
     config = with_frames(config, frames)

@@ -12,8 +12,8 @@ from dataset_fixture import make_dataset
 
 from s3dsg.codecs import encode_exr, encode_png, read_depth, read_image
 from s3dsg.dataset import frame_path
+from synth.checks.dataset_contract import reprojection_error, validate_dataset
 from synth.exports import export
-from synth.validate import reprojection_error, validate_dataset
 
 
 @pytest.fixture

@@ -11,14 +11,14 @@ import pytest
 from PIL import Image
 from serve_fixture import free_port
 
-import synth.view as view_module
+import synth.viewers.dataset_viewer as view_module
 from s3dsg.camera import CameraIntrinsics, CameraPose, Trajectory
 from s3dsg.entities import HumanState
 from s3dsg.errors import InputError
 from s3dsg.geometry import Box3D
 from s3dsg.relations import Relation
 from s3dsg.scene import Room, SceneObject, ScenePerson, SceneRecord
-from synth.view import NO_BOX, colour_depth, instance_colours, read_dataset, serve_dataset
+from synth.viewers.dataset_viewer import NO_BOX, colour_depth, instance_colours, read_dataset, serve_dataset
 
 W, H = 32, 24
 PLY_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"),

@@ -35,7 +35,7 @@ TALL = 1.0  # assets taller than a window sill (0.9 m) plus a margin stay clear 
 class HomeBuilder:
     """Places assets and hands out stable ids; the catalog builds asset geometry."""
 
-    catalog: object  # synth.compose.Catalog
+    catalog: object  # synth.home.catalog.Catalog
     items: list[Item] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
 

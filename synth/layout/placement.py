@@ -45,7 +45,7 @@ class Item:
     entity_id: str
     kind: str  # the template's name for it: "sofa", "tv_wall", ...
     asset_id: str
-    geometry: object  # synth.compose.Built: the manifest entry and its geometry
+    geometry: object  # synth.home.catalog.Built: the manifest entry and its geometry
     pose: np.ndarray
     room: str | None
     parent: str | None = None

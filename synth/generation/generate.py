@@ -1,7 +1,7 @@
 """The whole dataset job (`s3dsg synth generate`): compose, plan the camera, render every frame,
 then point clouds, queries, exports, a contact sheet and, last, the manifest.
 
-Random streams, all derived from the run seed: the composer's own (`synth.compose`), the
+Random streams, all derived from the run seed: the composer's own (`synth.home.compose`), the
 trajectory `SeedSequence([seed, 1])`, the queries `[seed, 2]`, point clouds `[seed, 3, instance
 id]`, contact-sheet colours `[seed, 4]`. Rendering draws nothing at random.
 
@@ -47,9 +47,9 @@ from s3dsg.dataset import (
 from s3dsg.errors import InputError
 from s3dsg.io import atomic_write_bytes, model_text, write_model
 from s3dsg.scene import SceneRecord
-from synth.compose import ComposedScene
 from synth.config import SynthConfig
-from synth.output import COMPOSE_FILES, config_document, write_composed
+from synth.home.compose import ComposedScene
+from synth.home.output import COMPOSE_FILES, config_document, write_composed
 
 if TYPE_CHECKING:
     from synth.render.heads import HeadObserver
@@ -167,7 +167,7 @@ def stage_textures(stage: Path, geometry) -> dict[str, np.ndarray]:
 def scene_for(config: SynthConfig, seed: int, scene_path: Path | None) -> ComposedScene:
     """Compose the scene, or read an (edited) stage, whose faces then stay still."""
     if scene_path is None:
-        from synth.compose import compose
+        from synth.home.compose import compose
         from synth.layout import InvalidDraw
 
         try:
@@ -182,8 +182,8 @@ def scene_for(config: SynthConfig, seed: int, scene_path: Path | None) -> Compos
 
 def plan_camera(record: SceneRecord, config: SynthConfig, seed: int) -> Trajectory:
     """The camera path, from its own stream of the run seed."""
+    from synth.camera_path.trajectory import plan_trajectory
     from synth.layout import InvalidDraw
-    from synth.trajectory import plan_trajectory
 
     rng = np.random.default_rng(np.random.SeedSequence([seed, TRAJECTORY_STREAM]))
     try:
@@ -388,7 +388,7 @@ def frame_progress(total: int, done: int, show: bool) -> Iterator[Tick | None]:
 
 
 def write_queries(out: Path, record: SceneRecord, seed: int) -> Path:
-    from synth.queries import make_queries
+    from synth.home.ground_truth_queries import make_queries
 
     rng = np.random.default_rng(np.random.SeedSequence([seed, QUERIES_STREAM]))
     return write_model(out / QUERIES, make_queries(record, rng))
@@ -410,7 +410,7 @@ _FRAME_ENTRIES = {
 
 def manifest_files(out: Path, record: SceneRecord, frames: int, formats: list[str]) -> list[FileEntry]:
     """Every file and per-frame series of the dataset, as docs/dataset-format.md lists them."""
-    from synth.contact_sheet import CONTACT_SHEET
+    from synth.generation.contact_sheet import CONTACT_SHEET
 
     cloud = "binary PLY: x, y, z float32; red, green, blue uint8; instance uint16"
     entities = len(record.objects) + len(record.humans)
@@ -471,7 +471,7 @@ def finish(
     out: Path, scene: ComposedScene, trajectory: Trajectory, seed: int, exporters: dict, timings: dict
 ) -> dict[str, Path]:
     """Point clouds (unless complete), queries, exports, the contact sheet, then the manifest."""
-    from synth.contact_sheet import CONTACT_SHEET, write_contact_sheet
+    from synth.generation.contact_sheet import CONTACT_SHEET, write_contact_sheet
     from synth.render.pointclouds import clouds_complete, write_pointclouds
 
     record = scene.record

@@ -65,7 +65,7 @@ def scene_complete(out: Path) -> bool:
 def run_scene(job: SceneJob) -> SceneOutcome:
     """Generate (or finish) one scene's dataset; a complete one is left as it is."""
     from s3dsg.errors import InputError
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     start = time.perf_counter()
     outcome = SceneOutcome(index=job.index, name=job.name, seed=job.seed, pid=os.getpid())
@@ -103,7 +103,7 @@ def _die_if_told(job: SceneJob) -> None:
     index, _, marker = hook.partition(":")
     if int(index) != job.index or not marker or Path(marker).exists():
         return
-    from synth.generate import generate
+    from synth.generation.generate import generate
 
     generate(job.config, job.seed, job.out, job.formats, progress=False, stop_after=KILL_AFTER_FRAMES)
     Path(marker).write_text(f"{os.getpid()}\n", encoding="utf-8")

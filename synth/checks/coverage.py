@@ -5,7 +5,7 @@ with what their frames show, and sums them into one `CoverageStats`: relations p
 name, relations per person, the share of remote relations, and (where frames were rendered)
 the share of remote relations whose subject and target never both show in one frame, each
 with at least `MIN_PIXELS` pixels at 640x480 (the same share of the image at other sizes,
-`synth.camera_stats.min_pixels`, so both modules call the same pixels "shown").
+`synth.checks.camera_stats.min_pixels`, so both modules call the same pixels "shown").
 `render_visibility` finds what each frame shows from the flat segmentation pass alone.
 """
 
@@ -19,8 +19,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from s3dsg.frames.inventory import BENCHMARK_FRAMES
 from s3dsg.scene import SceneRecord
-from synth.camera_stats import PERSON_PIXELS as MIN_PIXELS
-from synth.camera_stats import min_pixels
+from synth.checks.camera_stats import PERSON_PIXELS as MIN_PIXELS
+from synth.checks.camera_stats import min_pixels
 
 Visibility = list[frozenset[int]]  # per frame, the instance ids with enough pixels
 
@@ -166,7 +166,7 @@ def read_dataset(root: Path) -> tuple[SceneRecord, Visibility | None]:
 def render_visibility(scene, poses: Sequence[np.ndarray], intrinsics) -> Visibility:
     """What each camera pose shows, from the flat segmentation pass only (no colour pass).
 
-    `scene` is a `synth.compose.ComposedScene`; faces stay as composed (a moving jaw changes
+    `scene` is a `synth.home.compose.ComposedScene`; faces stay as composed (a moving jaw changes
     a handful of pixels)."""
     import pyrender
 
@@ -190,7 +190,7 @@ def render_visibility(scene, poses: Sequence[np.ndarray], intrinsics) -> Visibil
 
 def scene_visibility(scene, config, seed: int) -> Visibility:
     """Render the camera path `generate` plans for this scene (seg pass only) and see what shows."""
-    from synth.generate import plan_camera
+    from synth.generation.generate import plan_camera
 
     trajectory = plan_camera(scene.record, config, seed)
     return render_visibility(scene, [p.matrix() for p in trajectory.poses], trajectory.intrinsics)

@@ -14,8 +14,8 @@ import numpy as np
 from s3dsg.geometry import Box3D
 from s3dsg.mesh import Material, MeshData
 from s3dsg.scene import IDENTITY4, Opening, Room, SceneObject, SceneRecord
-from synth.catalog import Catalog
 from synth.config import SynthConfig
+from synth.home.catalog import Catalog
 from synth.layout import InvalidDraw
 from synth.layout.floorplan import sample_rooms, walls_of
 from synth.layout.furniture import FURNISHERS, HomeBuilder, RoomContext
@@ -61,7 +61,7 @@ class Layout:
 def compose(config: SynthConfig, seed: int, manifest=None) -> ComposedScene:
     """Compose one home from `config` and `seed`; the same inputs give the same scene."""
     from synth.assets.textures import sample_palette
-    from synth.people_stage import populate
+    from synth.home.people_stage import populate
 
     rngs = stage_generators(seed)
     palette = sample_palette(rngs["materials"])

@@ -74,10 +74,10 @@ def validate_dataset(root: Path) -> list[str]:
 
 def figure_lines(root: Path) -> list[str]:
     """What `s3dsg synth validate` reports of a valid dataset besides its validity: the camera
-    figures of `synth.camera_stats` (frames with a person, bare-structure and near frames) and
-    the scenario coverage of `synth.coverage` (frames, relations per person, remote relations)."""
-    from synth.camera_stats import camera_stats
-    from synth.coverage import coverage_stats
+    figures of `synth.checks.camera_stats` (frames with a person, bare-structure and near frames) and
+    the scenario coverage of `synth.checks.coverage` (frames, relations per person, remote relations)."""
+    from synth.checks.camera_stats import camera_stats
+    from synth.checks.coverage import coverage_stats
 
     return [f"camera: {line}" for line in camera_stats(root).lines()] + coverage_stats(root).lines()
 

@@ -20,7 +20,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from s3dsg.errors import InputError
-from synth.executors.base import OnDone, SceneJob, run_scene
+from synth.batch.executors.base import OnDone, SceneJob, run_scene
 
 THREADS_PER_WORKER = 1
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")

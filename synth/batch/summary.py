@@ -3,8 +3,8 @@ contact sheet of every scene.
 
 Per scene (one CSV row each, then a `total` row): people, relations by kind and by frame,
 queries by type, answer points (answers summed over the queries, the paper's 105 for its
-80 queries) and the camera figures of `synth.camera_stats` (frames with a person among
-them). The Markdown adds the batch's coverage (`synth.coverage`) and the missing frames.
+80 queries) and the camera figures of `synth.checks.camera_stats` (frames with a person among
+them). The Markdown adds the batch's coverage (`synth.checks.coverage`) and the missing frames.
 Everything is read back from the finished datasets, so the same batch gives the same bytes.
 """
 
@@ -26,7 +26,7 @@ from s3dsg.scene import SceneRecord
 if TYPE_CHECKING:
     import pandas as pd
 
-    from synth.benchmark import BatchFile
+    from synth.batch.batch_file import BatchFile
 
 SUMMARY_MD = "summary.md"
 SUMMARY_CSV = "summary.csv"
@@ -162,7 +162,7 @@ def _plain(value: object) -> object:
 def batch_contact_sheet(out: Path, batch: BatchFile) -> np.ndarray:
     """One row per scene: its name over the first of `SHEET_THUMBS` RGB thumbnails spread over its frames."""
     from s3dsg.codecs import read_rgb
-    from synth.contact_sheet import _label, _thumb, sampled_frames
+    from synth.generation.contact_sheet import _label, _thumb, sampled_frames
 
     rows = []
     for scene in batch.scenes:
@@ -183,8 +183,8 @@ def batch_contact_sheet(out: Path, batch: BatchFile) -> np.ndarray:
 def write_summary(out: Path, batch: BatchFile) -> dict[str, Path]:
     """Write `summary.md`, `summary.csv` and `contact_sheet.png` of a finished batch."""
     from s3dsg.codecs import encode_png
-    from synth.camera_stats import camera_stats, combine
-    from synth.coverage import coverage_stats
+    from synth.checks.camera_stats import camera_stats, combine
+    from synth.checks.coverage import coverage_stats
 
     out = Path(out)
     roots = [out / s.name for s in batch.scenes]

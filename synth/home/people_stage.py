@@ -52,7 +52,7 @@ def populate(
     """Place people until the sampled count is reached; returns them and the objects they hold.
 
     First what the config requires (`people.required_scenarios`, then scenarios giving each
-    of `people.required_frames` the home lacks; a batch plan sets these, see synth/batch.py),
+    of `people.required_frames` the home lacks; a batch plan sets these, see synth/batch/scene_plans.py),
     each tried `REQUIRED_TRIES` times and given up if it never fits this home, within
     `people.max`; then scenarios drawn at random, weighted toward frames the home lacks,
     until the sampled count (or the required people, if more) is reached."""
@@ -120,7 +120,7 @@ def populate(
 POCKET_M2 = 0.05  # floor (m^2) people may shut off from the robot's way: a few cells at a corner
 
 
-WALL_CLEARANCE_M = 0.22  # the camera path keeps this from walls (synth.trajectory.WALL_CLEARANCE)
+WALL_CLEARANCE_M = 0.22  # the camera path keeps this from walls (synth.camera_path.trajectory.WALL_CLEARANCE)
 
 
 def robot_floor(rooms, openings, items, wall_half: float, extra: tuple = ()) -> tuple[np.ndarray, np.ndarray]:

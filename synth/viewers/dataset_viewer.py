@@ -25,7 +25,7 @@ from s3dsg.scene import SceneRecord
 from s3dsg.serving import (
     serve_until_interrupted,  # at import: Ctrl-C right after the URL prints must land in its try
 )
-from synth.plan import FRAME_COLOURS
+from synth.viewers.plan_image import FRAME_COLOURS
 
 MAX_POINTS = 1_000_000
 MAX_FRUSTUMS = 40

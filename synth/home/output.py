@@ -23,8 +23,8 @@ def config_document(config, seed: int) -> dict:
 
 def write_composed(out: Path, composed, config, seed: int) -> dict[str, Path]:
     """Write every compose output under `out`, each file atomically."""
-    from synth.plan import write_plan
     from synth.usd.write import write_stage
+    from synth.viewers.plan_image import write_plan
 
     out.mkdir(parents=True, exist_ok=True)
     record = composed.record

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from synth.executors.base import Executor, SceneJob, SceneOutcome, run_scene, scene_complete
-from synth.executors.local import LocalExecutor
-from synth.executors.ray_tasks import RayExecutor
+from synth.batch.executors.base import Executor, SceneJob, SceneOutcome, run_scene, scene_complete
+from synth.batch.executors.local import LocalExecutor
+from synth.batch.executors.ray_tasks import RayExecutor
 
 EXECUTORS: dict[str, type] = {"local": LocalExecutor, "ray": RayExecutor}
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 
 from s3dsg.errors import InputError
-from synth.executors.base import OnDone, SceneJob, run_scene
+from synth.batch.executors.base import OnDone, SceneJob, run_scene
 
 
 def import_ray():

@@ -3,8 +3,8 @@ then a summary of the whole batch.
 
 Layout under the batch folder: `batch.json` (the batch's seed, config and scene list),
 `scene_000/`, `scene_001/`, ... (one `generate` dataset each, its seed from
-`synth.batch.plan_batch`), and, once every scene is complete, `summary.md`, `summary.csv`
-and `contact_sheet.png` (`synth.benchmark_summary`).
+`synth.batch.scene_plans.plan_batch`), and, once every scene is complete, `summary.md`, `summary.csv`
+and `contact_sheet.png` (`synth.batch.summary`).
 
 Resuming: a scene with its `manifest.json` (written last) is complete and skipped; any
 other is handed to `generate`, which keeps its finished frames. A folder holding another
@@ -19,36 +19,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydantic import Field
-
 from s3dsg.errors import InputError
 from s3dsg.io import model_text, write_model
-from s3dsg.schema import Versioned
+from synth.batch.batch_file import BATCH_FILE, BatchFile, BatchScene, scene_folder
+from synth.batch.executors.base import SceneJob, SceneOutcome, scene_complete
 from synth.config import SynthConfig
-from synth.executors.base import SceneJob, SceneOutcome, scene_complete
-
-BATCH_FILE = "batch.json"
-
-
-def scene_folder(index: int) -> str:
-    return f"scene_{index:03d}"
-
-
-class BatchScene(Versioned):
-    index: int = Field(ge=0)
-    name: str
-    seed: int = Field(ge=0)
-    config: SynthConfig
-
-
-class BatchFile(Versioned):
-    """`batch.json`: what the batch is made of; a rerun must match it to resume."""
-
-    seed: int = Field(ge=0)
-    preset: str
-    formats: list[str]
-    config: SynthConfig = Field(description="the batch's config before plan_batch varies it per scene")
-    scenes: list[BatchScene]
 
 
 @dataclass
@@ -74,7 +49,7 @@ def with_frames(config: SynthConfig, frames: int | None) -> SynthConfig:
 
 def plan_jobs(config: SynthConfig, scenes: int, seed: int, formats: list[str]) -> BatchFile:
     """The batch's scenes, each with its own seed and config from `plan_batch`."""
-    from synth.batch import plan_batch
+    from synth.batch.scene_plans import plan_batch
 
     if scenes < 1:
         raise InputError("--scenes must be at least 1")
@@ -129,8 +104,8 @@ def run_benchmark(
     """Generate (or finish) every scene of the batch, then write the summary.
 
     `report(outcome, done, total)` is called as each scene finishes (skipped ones first)."""
-    from synth.executors import EXECUTORS
-    from synth.generate import exporters_for
+    from synth.batch.executors import EXECUTORS
+    from synth.generation.generate import exporters_for
 
     start = time.perf_counter()
     out = Path(out)
@@ -166,7 +141,7 @@ def run_benchmark(
     _raise_failures(outcomes, len(jobs))
     result = BatchResult(out, outcomes, timings=timings)
     if summary:
-        from synth.benchmark_summary import write_summary
+        from synth.batch.summary import write_summary
 
         summary_start = time.perf_counter()
         result.paths = write_summary(out, batch)

@@ -1,0 +1,1 @@
+"""Checks and figures of datasets: the dataset contract, camera figures, benchmark coverage."""

@@ -1,0 +1,1 @@
+"""The dataset job (`s3dsg synth generate`) and its contact sheet."""
