@@ -32,8 +32,8 @@ def seg_figures(scene, trajectory, every: int) -> list[FrameFigures]:
     import pyrender
 
     from s3dsg.camera import convert_camera_axes
+    from synth.render.pyrender_scene import decode_instance
     from synth.render.renderer import FrameRenderer
-    from synth.render.scene import decode_instance
 
     instances, _ = id_tables(scene.record)
     person, structure = lookups(instances)
@@ -55,13 +55,7 @@ def head() -> str:
             ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
         )
         dirty = subprocess.run(
-            [
-                "git",
-                "status",
-                "--porcelain",
-                "synth/camera_path/trajectory.py",
-                "synth/assets/procedural/structure.py",
-            ],
+            ["git", "status", "--porcelain", "synth/camera_path/", "synth/assets/procedural/structure.py"],
             capture_output=True,
             text=True,
             check=True,

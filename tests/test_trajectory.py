@@ -6,18 +6,18 @@ import numpy as np
 import pytest
 
 from s3dsg.scene import SceneRecord
+from synth.camera_path.gaze import TURN_RATE
+from synth.camera_path.grid import Grid
+from synth.camera_path.route import SPEED
 from synth.camera_path.trajectory import (
     MIN_FRAMES_SEEN,
-    SPEED,
-    TURN_RATE,
-    Grid,
-    ViewModel,
     camera_pose,
     frames_needed,
     frames_seen,
     plan_trajectory,
     sees,
 )
+from synth.camera_path.view_model import ViewModel
 from synth.config import load_config
 from synth.home.compose import compose
 
@@ -93,13 +93,13 @@ def split_room() -> tuple[SceneRecord, object]:
 
 
 def test_a_room_one_view_cannot_hold_is_watched_group_by_group(split_room) -> None:
-    from synth.camera_path.trajectory import _route
+    from synth.camera_path.route import plan_route
 
     record, config = split_room
     grid = Grid.of(record)
     k = plan_trajectory(record, config, np.random.default_rng(0)).intrinsics
     view = ViewModel(record, grid, k, config.camera.robot_height_m)
-    legs = _route(record, grid, view, np.random.default_rng(0))
+    legs = plan_route(record, grid, view, np.random.default_rng(0))
     bedroom = [
         leg.phase.subjects for leg in legs if leg.phase.room == "bedroom_0" and leg.phase.kind == "watch"
     ]

@@ -10,7 +10,7 @@ from synth.layout import InvalidDraw
 from synth.layout.placement import Item, overlaps
 
 CELL = 0.05  # metres per occupancy cell
-ROBOT_RADIUS = 0.28  # a walkway must let a robot this wide through (synth.camera_path.trajectory.CLEARANCE)
+ROBOT_RADIUS = 0.28  # a walkway must let a robot this wide through (synth.camera_path.grid.CLEARANCE)
 
 
 def check_no_overlaps(items: list[Item]) -> None:
