@@ -232,7 +232,7 @@ def test_bodies_do_not_pass_into_furniture_or_each_other(tiny: Path, record: Sce
     from scipy.spatial import cKDTree
 
     from synth.home.people_stage import SUPPORT_ALLOWANCE
-    from synth.people.place import penetration_depth, prepare_obstacle
+    from synth.people.collision import penetration_depth, prepare_obstacle
     from synth.usd import read_stage
 
     _, geometry = read_stage(tiny / "scene.usda")

@@ -26,6 +26,7 @@ from synth.people import (
 from synth.people import body as bm
 from synth.people import place as pl
 from synth.people import poses as pz
+from synth.people import skeleton as sk
 
 SEAT = 0.45
 MATTRESS = 0.55
@@ -95,7 +96,7 @@ def test_tabled_rest_directions_match_the_model():
 @pytest.mark.parametrize("pose", ["standing", "cooking", "talking", "standing_phone"])
 def test_standing_soles_on_the_floor(pose):
     p = _person(pose, (0.5, -1.0, 0.0), (1.0, 0.0, 0.0), 0.0)
-    foot = p.mesh.vertices[pl._group(pl._FOOT)]
+    foot = p.mesh.vertices[sk.vertex_group(sk.FOOT)]
     assert abs(foot[:, 2].min()) < 0.01
     assert p.mesh.vertices[:, 2].min() > -0.01
     assert p.posture == "standing"
@@ -107,8 +108,8 @@ def test_seated_contact_at_seat_height_and_feet_near_the_floor(seed):
     p = _person("sitting", (1.0, 2.0, SEAT), (0.0, -1.0, 0.0), SEAT, seed=seed)
     assert p.posture == "sitting"
     assert abs(p.contact_point[2] - SEAT) < 0.02
-    assert p.mesh.vertices[pl._group(pl._SEAT), 2].min() > SEAT - 0.02  # buttocks and thighs
-    foot = p.mesh.vertices[pl._group(pl._FOOT)]
+    assert p.mesh.vertices[sk.vertex_group(sk.SEAT), 2].min() > SEAT - 0.02  # buttocks and thighs
+    foot = p.mesh.vertices[sk.vertex_group(sk.FOOT)]
     assert -0.02 < foot[:, 2].min() < 0.05
     hips = p.root_transform[:3, 3]  # the root (pelvis) is the model origin
     assert np.linalg.norm(hips[:2] - [1.0, 2.0]) < 1e-9
@@ -118,7 +119,7 @@ def test_lying_back_on_the_mattress_and_spine_horizontal():
     facing = np.array([0.0, 1.0, 0.0])
     p = _person("lying", (2.0, 1.0, MATTRESS), facing, MATTRESS)
     assert p.posture == "lying"
-    back = p.mesh.vertices[pl._group(pl._BACK)]
+    back = p.mesh.vertices[sk.vertex_group(sk.BACK)]
     assert abs(back[:, 2].min() - MATTRESS) < 0.02
     assert p.mesh.vertices[:, 2].min() > MATTRESS - 0.03
     spine = _apply(p, bm.forward(p.phenotype, p.rotations).bone_position("neck01"))

@@ -120,7 +120,7 @@ def populate(
 POCKET_M2 = 0.05  # floor (m^2) people may shut off from the robot's way: a few cells at a corner
 
 
-WALL_CLEARANCE_M = 0.22  # the camera path keeps this from walls (synth.camera_path.trajectory.WALL_CLEARANCE)
+WALL_CLEARANCE_M = 0.22  # the camera path keeps this from walls (synth.camera_path.grid.WALL_CLEARANCE)
 
 
 def robot_floor(rooms, openings, items, wall_half: float, extra: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
@@ -225,7 +225,7 @@ def _footprint(person: ScenePerson) -> np.ndarray:
 
 def _obstacles(items: list[Item], structure) -> list[tuple[str, object]]:
     """(entity id, prepared obstacle) for furniture, things on it, and walls; prepared once."""
-    from synth.people.place import prepare_obstacle
+    from synth.people.collision import prepare_obstacle
 
     out = []
     for it in items:
@@ -247,8 +247,9 @@ def _head_guess(plan: PersonPlan) -> np.ndarray:
 
 def _place_group(name, plans, builder, already, obstacles, config, rng, face_rng):
     from synth.people.body import sample_phenotype
+    from synth.people.collision import bodies_overlap, penetration_depth
     from synth.people.face import facial_track, head_track
-    from synth.people.place import bodies_overlap, penetration_depth, place_person
+    from synth.people.place import place_person
 
     ids = [f"person_{len(already) + k}" for k in range(len(plans))]
     heads = [_head_guess(p) for p in plans]
