@@ -54,8 +54,8 @@ def bare_render(config, seed: int) -> tuple[float, int, int]:
     from synth.generation.generate import plan_camera
     from synth.home.compose import compose
     from synth.render.ids import id_tables, semantic_lookup
+    from synth.render.pyrender_scene import triangle_count
     from synth.render.renderer import FrameRenderer
-    from synth.render.scene import triangle_count
 
     scene = compose(config, seed)
     trajectory = plan_camera(scene.record, config, seed)

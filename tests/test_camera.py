@@ -33,7 +33,7 @@ def world_meshes(scene) -> dict[str, list]:
     """Entity id -> its meshes as trimesh objects in world coordinates."""
     import trimesh
 
-    from synth.render.scene import apply_transform, entity_pose
+    from synth.render.pyrender_scene import apply_transform, entity_pose
 
     out = {}
     for eid, parts in scene.geometry.items():

@@ -130,7 +130,7 @@ def test_depth_mm_clips_far_and_keeps_no_surface():
 
 
 def test_instance_colours_round_trip():
-    from synth.render.scene import decode_instance, instance_color
+    from synth.render.pyrender_scene import decode_instance, instance_color
 
     ids = np.array([1, 255, 256, 4097, 65535])
     rgb = np.array([instance_color(int(i)) for i in ids], np.uint8).reshape(1, -1, 3)

@@ -172,7 +172,7 @@ def render_visibility(scene, poses: Sequence[np.ndarray], intrinsics) -> Visibil
 
     from s3dsg.camera import convert_camera_axes
     from synth.render import FrameRenderer, id_tables, semantic_lookup
-    from synth.render.scene import decode_instance
+    from synth.render.pyrender_scene import decode_instance
 
     instances, _ = id_tables(scene.record)
     renderer = FrameRenderer(

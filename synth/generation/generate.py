@@ -148,7 +148,7 @@ def frame_complete(out: Path, frame: int) -> bool:
 def stage_textures(stage: Path, geometry) -> dict[str, np.ndarray]:
     """The texture images a read-back stage's materials name, loaded from beside the stage."""
     from s3dsg.codecs import read_rgb
-    from synth.render.scene import texture_name
+    from synth.render.pyrender_scene import texture_name
 
     textures = {}
     for parts in geometry.values():

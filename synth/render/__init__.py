@@ -14,15 +14,14 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 from synth.render.ids import id_tables, instance_to_semantic, semantic_lookup
 from synth.render.pointclouds import write_pointclouds
+from synth.render.pyrender_scene import RenderScene, build_render_scene
 from synth.render.renderer import FrameImages, FrameRenderer
-from synth.render.scene import RenderScene, build_render_scene
 
 __all__ = [
     "FrameImages",
     "FrameRenderer",
     "RenderScene",
     "build_render_scene",
-    "encode_exr_depth",
     "id_tables",
     "instance_to_semantic",
     "semantic_lookup",

@@ -18,7 +18,7 @@ from s3dsg.io import atomic_write_bytes
 from s3dsg.mesh import MeshData
 from s3dsg.ply import CLOUD_DTYPE, encode_ply
 from s3dsg.scene import SceneRecord
-from synth.render.scene import apply_transform, entity_pose, texture_name
+from synth.render.pyrender_scene import apply_transform, entity_pose, texture_name
 
 DENSITY_PER_M2 = 10_000.0  # one point per square centimetre
 MAX_SCENE_POINTS = 2_000_000  # the density drops for homes whose surfaces would exceed this

@@ -19,7 +19,7 @@ from s3dsg.camera import CameraIntrinsics, convert_camera_axes
 from s3dsg.mesh import MeshData
 from s3dsg.scene import SceneRecord
 from synth.render.ids import instance_to_semantic
-from synth.render.scene import (
+from synth.render.pyrender_scene import (
     Z_NEAR,
     RenderScene,
     build_render_scene,
