@@ -29,13 +29,6 @@ def validate_stage(path: Path, *, warnings: bool = False) -> list[str]:
     return sorted(messages)  # validators run in parallel: their order is not stable
 
 
-def validator_names() -> list[str]:
-    """The names of the validators `validate_stage` runs."""
-    from pxr import UsdValidation
-
-    return sorted(m.name for m in UsdValidation.ValidationRegistry().GetAllValidatorMetadata())
-
-
 def _describe(error) -> str:
     validator = error.GetValidator()
     name = validator.GetMetadata().name if validator else error.GetName()
