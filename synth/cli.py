@@ -3,9 +3,50 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import click
+
+from s3dsg.cli.options import seed_option
+
+# Options several commands take: one declaration each.
+Decorator = Callable[[Callable[..., Any]], Callable[..., Any]]
+config_option = click.option(
+    "--config", "config_path", type=click.Path(path_type=Path), help="TOML or YAML file laid over the preset."
+)
+frames_option = click.option(
+    "--frames", type=click.IntRange(1, 100_000), help="Frames of each camera path (default: the preset's)."
+)
+
+
+def _format_names(ctx: click.Context, param: click.Parameter, value: str) -> list[str]:
+    return [f.strip() for f in value.split(",") if f.strip()]
+
+
+formats_option = click.option(
+    "--format",
+    "formats",
+    default="",
+    callback=_format_names,
+    help="Exports, comma-separated: replica,scannet,solo,coco.",
+)
+
+
+def preset_option(default: str = "tiny") -> Decorator:
+    """`--preset`, starting from `default`."""
+    return click.option("--preset", default=default, show_default=True, help="Preset to start from.")
+
+
+def out_option(help: str) -> Decorator:
+    """`--out`: the folder a command writes (`help` says which)."""
+    return click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True, help=help)
+
+
+def workers_option(maximum: int, help: str) -> Decorator:
+    """`--workers`: how many processes work at once (`help` says on what)."""
+    return click.option("--workers", type=click.IntRange(1, maximum), default=1, show_default=True, help=help)
 
 
 @click.group(no_args_is_help=True)
@@ -14,13 +55,8 @@ def app() -> None:
 
 
 @app.command("config")
-@click.option("--preset", default="tiny", show_default=True, help="Preset to start from.")
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(path_type=Path),
-    help="TOML or YAML file laid over the preset.",
-)
+@preset_option()
+@config_option
 def show_config(preset: str, config_path: Path | None) -> None:
     """Print the resolved generator config (preset plus your file) as JSON."""
     from synth.config import load_config
@@ -29,12 +65,10 @@ def show_config(preset: str, config_path: Path | None) -> None:
 
 
 @app.command("compose")
-@click.option("--preset", default="tiny", show_default=True, help="Preset to start from.")
-@click.option("--seed", type=int, required=True, help="The run's one seed.")
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True, help="Output folder.")
-@click.option(
-    "--config", "config_path", type=click.Path(path_type=Path), help="TOML or YAML file laid over the preset."
-)
+@preset_option()
+@seed_option(required=True)
+@out_option("Output folder.")
+@config_option
 def compose_scene(preset: str, seed: int, out_dir: Path, config_path: Path | None) -> None:
     """Compose a home with posed people: USD stage, scene record, relations and a plan image."""
     import time
@@ -45,8 +79,6 @@ def compose_scene(preset: str, seed: int, out_dir: Path, config_path: Path | Non
     from synth.home.output import write_composed
     from synth.layout import InvalidDraw
 
-    if seed < 0:
-        raise click.BadParameter("must be a non-negative integer", param_hint="--seed")
     config = load_config(preset, config_path)
     start = time.perf_counter()
     try:
@@ -66,17 +98,15 @@ def compose_scene(preset: str, seed: int, out_dir: Path, config_path: Path | Non
 
 
 @app.command("generate")
-@click.option("--preset", default="tiny", show_default=True, help="Preset to start from.")
-@click.option("--seed", type=int, required=True, help="The run's one seed.")
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True, help="Dataset folder.")
-@click.option(
-    "--config", "config_path", type=click.Path(path_type=Path), help="TOML or YAML file laid over the preset."
-)
-@click.option("--frames", type=click.IntRange(1, 100_000), help="Frames to render (default: the preset's).")
+@preset_option()
+@seed_option(required=True)
+@out_option("Dataset folder.")
+@config_option
+@frames_option
 @click.option("--width", type=click.IntRange(16, 4096), help="Image width in pixels.")
 @click.option("--height", type=click.IntRange(16, 4096), help="Image height in pixels.")
-@click.option("--format", "formats", default="", help="Exports, comma-separated: replica,scannet,solo,coco.")
-@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True, help="Render processes.")
+@formats_option
+@workers_option(64, "Render processes.")
 @click.option(
     "--scene", "scene_path", type=click.Path(path_type=Path), help="Render this (edited) scene.usda."
 )
@@ -89,15 +119,12 @@ def generate_dataset(preset, seed, out_dir, config_path, frames, width, height, 
     from synth.generation.generate import generate
     from synth.layout import InvalidDraw
 
-    if seed < 0:
-        raise click.BadParameter("must be a non-negative integer", param_hint="--seed")
     config = load_config(preset, config_path)
     camera = {k: v for k, v in {"frames": frames, "width": width, "height": height}.items() if v is not None}
     if camera:
         config = config.model_copy(update={"camera": config.camera.model_copy(update=camera)})
-    names = [f.strip() for f in formats.split(",") if f.strip()]
     try:
-        result = generate(config, seed, out_dir, names, workers=workers, progress=not no_progress,
+        result = generate(config, seed, out_dir, formats, workers=workers, progress=not no_progress,
                           scene_path=scene_path)  # fmt: skip
     except InvalidDraw as exc:
         raise InputError(f"cannot compose a valid home with this config: {exc}") from None
@@ -106,17 +133,14 @@ def generate_dataset(preset, seed, out_dir, config_path, frames, width, height, 
 
 @app.command("benchmark")
 @click.option("--scenes", type=click.IntRange(1, 100_000), required=True, help="Scenes in the batch.")
-@click.option("--seed", type=click.IntRange(0), required=True, help="The batch's seed (scene seeds from it).")
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True, help="Batch folder.")
-@click.option("--preset", default="benchmark", show_default=True, help="Preset to start from.")
-@click.option(
-    "--config", "config_path", type=click.Path(path_type=Path), help="TOML or YAML file laid over the preset."
-)
-@click.option("--frames", type=click.IntRange(1, 100_000), help="Frames per scene (default: the preset's).")
-@click.option("--format", "formats", default="", help="Exports, comma-separated: replica,scannet,solo,coco.")
+@seed_option("The batch's seed (scene seeds from it).", required=True)
+@out_option("Batch folder.")
+@preset_option("benchmark")
+@config_option
+@frames_option
+@formats_option
 @click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
-@click.option("--workers", type=click.IntRange(1, 1024), default=1, show_default=True,
-              help="Scenes at once (local processes, or the CPUs of a local Ray instance).")  # fmt: skip
+@workers_option(1024, "Scenes at once (local processes, or the CPUs of a local Ray instance).")
 @click.option("--ray-address", help="Join this Ray cluster (ray://host:10001 or auto), not a local one.")
 @click.option("--retries", type=click.IntRange(0, 100), default=3, show_default=True,
               help="Times a scene is run again after its worker process dies.")  # fmt: skip
@@ -127,14 +151,13 @@ def benchmark_batch(scenes, seed, out_dir, preset, config_path, frames, formats,
     from synth.config import load_config
 
     config = with_frames(load_config(preset, config_path), frames)
-    names = [f.strip() for f in formats.split(",") if f.strip()]
 
     def report(outcome, done: int, total: int) -> None:
         what = f"{outcome.rendered} frames rendered in {outcome.seconds:.1f} s"
         what = "failed" if outcome.error else "complete already" if outcome.skipped else what
         click.echo(f"[{done}/{total}] {outcome.name} (seed {outcome.seed}): {what}")
 
-    result = run_benchmark(config, scenes, seed, out_dir, names, executor=executor, workers=workers,
+    result = run_benchmark(config, scenes, seed, out_dir, formats, executor=executor, workers=workers,
                            address=ray_address, retries=retries, report=report)  # fmt: skip
     t = result.timings
     click.echo(
