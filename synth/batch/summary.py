@@ -162,7 +162,7 @@ def _plain(value: object) -> object:
 def batch_contact_sheet(out: Path, batch: BatchFile) -> np.ndarray:
     """One row per scene: its name over the first of `SHEET_THUMBS` RGB thumbnails spread over its frames."""
     from s3dsg.codecs import read_rgb
-    from synth.generation.contact_sheet import _label, _thumb, sampled_frames
+    from synth.generation.contact_sheet import labelled, sampled_frames, thumbnail
 
     rows = []
     for scene in batch.scenes:
@@ -170,8 +170,8 @@ def batch_contact_sheet(out: Path, batch: BatchFile) -> np.ndarray:
         frames = [p.frame for p in read_model(root / TRAJECTORY, Trajectory).poses]
         thumbs = []
         for i, frame in enumerate(sampled_frames(frames, SHEET_THUMBS)):
-            thumb = _thumb(read_rgb(frame_path(root, "rgb", frame)), SHEET_THUMB_WIDTH)
-            thumbs.append(_label(thumb, f"{scene.name} frame {frame}" if i == 0 else f"frame {frame}"))
+            thumb = thumbnail(read_rgb(frame_path(root, "rgb", frame)), SHEET_THUMB_WIDTH)
+            thumbs.append(labelled(thumb, f"{scene.name} frame {frame}" if i == 0 else f"frame {frame}"))
         while len(thumbs) < SHEET_THUMBS:  # scenes of fewer frames: pad the row
             thumbs.append(np.zeros_like(thumbs[0]))
         rows.append(np.hstack(thumbs))

@@ -41,7 +41,8 @@ def depth_colors(depth: np.ndarray, far: float) -> np.ndarray:
     return bgr[..., ::-1]
 
 
-def _thumb(image: np.ndarray, width: int, nearest: bool = False) -> np.ndarray:
+def thumbnail(image: np.ndarray, width: int, nearest: bool = False) -> np.ndarray:
+    """`image` resized to `width` pixels wide (nearest-neighbour for id images)."""
     import cv2
 
     h, w = image.shape[:2]
@@ -49,7 +50,8 @@ def _thumb(image: np.ndarray, width: int, nearest: bool = False) -> np.ndarray:
     return cv2.resize(image, size, interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_AREA)
 
 
-def _label(image: np.ndarray, text: str) -> np.ndarray:
+def labelled(image: np.ndarray, text: str) -> np.ndarray:
+    """`image` with `text` in its top-left corner, white on a darkened patch."""
     import cv2
 
     out = np.ascontiguousarray(image)
@@ -70,9 +72,9 @@ def contact_sheet(root: Path, frames: list[int], seed: int, width: int = THUMB_W
     palette = instance_palette(seed)
     rows = []
     for frame, depth in zip(picks, depths, strict=True):
-        rgb = _label(_thumb(read_rgb(frame_path(root, "rgb", frame)), width), f"frame {frame}")
-        dep = _thumb(depth_colors(depth, far), width)
-        ins = _thumb(palette[read_png16(frame_path(root, "instance", frame))], width, nearest=True)
+        rgb = labelled(thumbnail(read_rgb(frame_path(root, "rgb", frame)), width), f"frame {frame}")
+        dep = thumbnail(depth_colors(depth, far), width)
+        ins = thumbnail(palette[read_png16(frame_path(root, "instance", frame))], width, nearest=True)
         rows.append(np.hstack([rgb, dep, ins]))
     return np.vstack(rows) if rows else np.zeros((1, 3 * width, 3), np.uint8)
 
