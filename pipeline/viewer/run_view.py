@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 
 RGB = tuple[int, int, int]
 
-# The same colours as the dataset viewer and plan (synth.plan.FRAME_COLOURS; a test keeps them
+# The same colours as the dataset viewer and plan (synth.viewers.plan_image.FRAME_COLOURS; a test keeps them
 # equal), copied so that the pipeline job does not import the generator.
 FRAME_COLOURS = {
     "SPEAK": "#ff5f1f", "LISTEN": "#39ff14", "SEE": "#1f77b4", "SIT": "#8c564b", "STAND": "#7f7f7f",
