@@ -359,3 +359,16 @@ def test_cli_refuses_a_folder_that_is_not_a_dataset(tmp_path, capsys) -> None:
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "not a dataset" in err
     assert not (tmp_path / "map.json").exists()
+
+
+def test_every_map_importer_is_a_flag_of_map_and_resolves() -> None:
+    from importlib import import_module
+
+    from pipeline.mapping import MAP_IMPORTERS
+    from pipeline.mapping.cli import map_command
+
+    flags = {opt for param in map_command.params for opt in param.opts}
+    for name, (target, _) in MAP_IMPORTERS.items():
+        assert f"--import-{name}" in flags
+        module, _, function = target.partition(":")
+        assert callable(getattr(import_module(module), function))

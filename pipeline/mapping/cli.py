@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from importlib import import_module
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -13,6 +16,20 @@ from pipeline.cli_options import (
     variant_option,
     voxel_option,
 )
+from pipeline.mapping import MAP_IMPORTERS
+from s3dsg.errors import InputError
+
+
+def import_options(command: Callable[..., Any]) -> Callable[..., Any]:
+    """One `--import-<name> FILE` flag per entry of `MAP_IMPORTERS`."""
+    for name, (_, what) in sorted(MAP_IMPORTERS.items(), reverse=True):
+        command = click.option(
+            f"--import-{name}",
+            f"import_{name}",
+            type=click.Path(path_type=Path, dir_okay=False),
+            help=f"Import this file, {what}, instead of fusing detections.",
+        )(command)
+    return command
 
 
 @click.command("map")
@@ -26,12 +43,7 @@ from pipeline.cli_options import (
 @detections_option()
 @detections_dir_option()
 @variant_option()
-@click.option(
-    "--import-conceptgraphs",
-    "cg_map",
-    type=click.Path(path_type=Path, dir_okay=False),
-    help="Import this ConceptGraphs map (pcd_saves/full_pcd_*.pkl.gz) instead of fusing detections.",
-)
+@import_options
 @voxel_option(default=0.025)
 @frame_stride_option(default=1, show_default=True)
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
@@ -41,10 +53,10 @@ def map_command(
     detections: str,
     detections_dir: Path | None,
     detections_variant: str,
-    cg_map: Path | None,
     voxel: float,
     frame_stride: int,
     progress: bool,
+    **imports: Path | None,
 ) -> None:
     """Fuse DATASET's per-frame detections into an object map, people excluded (ConceptGraphs-style),
     or import a ConceptGraphs map."""
@@ -54,11 +66,16 @@ def map_command(
     from pipeline.mapping.fuse import summary_line, timed_build
 
     robot = RobotDataset(dataset)
-    if cg_map is not None:
-        from pipeline.mapping.conceptgraphs_import import import_conceptgraphs_map
-
-        imported = import_conceptgraphs_map(cg_map, out, robot.scene_id)
-        click.echo(f"imported {len(imported.nodes)} nodes from {cg_map}; wrote {out}")
+    given = {name: path for name, path in imports.items() if path is not None}
+    if len(given) > 1:
+        raise InputError(
+            f"import one map at a time, not {' and '.join('--' + n.replace('_', '-') for n in given)}"
+        )
+    for name, path in given.items():
+        fmt = name.removeprefix("import_")
+        module, _, function = MAP_IMPORTERS[fmt][0].partition(":")
+        imported = getattr(import_module(module), function)(path, out, robot.scene_id)
+        click.echo(f"imported {len(imported.nodes)} nodes from {path}; wrote {out}")
         return
     # the same detector a run with these flags would use (options a detector has no use for
     # are left out, as `pipeline run` does)
