@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.evaluation.matching import cloud_xyz
-from pipeline.evaluation.relations import evaluate_scene
+from pipeline.evaluation.relation_scores import evaluate_scene
 from pipeline.evaluation.runfolder import load_gt
 from s3dsg.entities import HumanNode, HumanState, ObjectNode
 from s3dsg.geometry import Box3D

@@ -78,7 +78,7 @@ def server(args) -> None:
 
 
 def f1(args) -> None:
-    from pipeline.evaluation.relations import evaluate_scene
+    from pipeline.evaluation.relation_scores import evaluate_scene
     from pipeline.evaluation.runfolder import load_gt
 
     methods = args.methods.split(",")

@@ -43,7 +43,7 @@ from s3dsg.queries import QueriesFile, Query
 from s3dsg.relations import Relation
 from s3dsg.scene import Room, SceneObject, ScenePerson, SceneRecord
 from synth.exports.common import json_text
-from synth.render.heads import HeadObserver
+from synth.render.head_observations import HeadObserver
 
 SCENE_ID = "fixture_room"
 SEED = 7

@@ -12,7 +12,7 @@ import pytest
 from eval_fixture import block, consolidate, edge, make_gt, make_run, rel
 
 from pipeline.evaluation.matching import iou_matrix, voxel_keys
-from pipeline.evaluation.relations import evaluate_scene
+from pipeline.evaluation.relation_scores import evaluate_scene
 from pipeline.evaluation.report import MeanMetrics, Metrics, make_report, write_report
 from s3dsg.cli import run as cli
 from s3dsg.errors import InputError

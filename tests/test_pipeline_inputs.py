@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from dataset_fixture import BOXES, make_dataset
 
-from pipeline.inputs.dataset import RobotDataset
 from pipeline.inputs.detections import make_detector
 from pipeline.inputs.detections.conceptgraphs import ConceptGraphsDetector
 from pipeline.inputs.heads import make_head_source
 from pipeline.inputs.heads.oracle import perturb
+from pipeline.inputs.robot_dataset import RobotDataset
 from pipeline.inputs.safe_pickle import StandIn, config_value, load_pickle_gz, loads
 from pipeline.mapping.conceptgraphs_import import import_conceptgraphs_map
 from pipeline.mapping.objectmap import ObjectMap, node_cloud
@@ -29,7 +29,13 @@ from s3dsg.errors import InputError
 from s3dsg.heads import HeadObservation, HeadObservationsFile
 from s3dsg.io import read_model, write_model
 from s3dsg.scene import SceneRecord
-from synth.render.heads import HEAD_RADIUS_M, HeadObserver, head_frame_world, sphere_box, sphere_visibility
+from synth.render.head_observations import (
+    HEAD_RADIUS_M,
+    HeadObserver,
+    head_frame_world,
+    sphere_box,
+    sphere_visibility,
+)
 
 FRAMES, WIDTH, HEIGHT = 4, 64, 48
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from dataset_fixture import BOXES, make_dataset
 
-from pipeline.geometry import (
+from pipeline.backprojection import (
     backproject,
     depth_edges,
     largest_cluster,
@@ -22,9 +22,9 @@ from pipeline.geometry import (
     overlap_ratio,
     voxel_down,
 )
-from pipeline.inputs.dataset import RobotDataset
 from pipeline.inputs.detections import make_detector
 from pipeline.inputs.detections.base import Detection
+from pipeline.inputs.robot_dataset import RobotDataset
 from pipeline.mapping.fuse import MapIndex, build_map, node_id_stem
 from pipeline.mapping.objectmap import ObjectMap, node_cloud
 from pipeline.run.people_reconstruction import PeopleTracker

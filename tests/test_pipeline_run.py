@@ -10,7 +10,7 @@ from typing import get_args
 import pytest
 
 from pipeline.config import Method, RunConfig
-from pipeline.inputs.dataset import FORBIDDEN, RobotDataset
+from pipeline.inputs.robot_dataset import FORBIDDEN, RobotDataset
 from pipeline.run.methods import METHODS
 from pipeline.run.orchestrate import run_pipeline
 from s3dsg.cli import run as cli

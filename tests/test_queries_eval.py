@@ -10,7 +10,7 @@ import pytest
 from chat_server import ChatServer, answer
 from eval_fixture import block, make_gt, make_run, rel
 
-from pipeline.evaluation import queries as q
+from pipeline.evaluation import query_answers as q
 from pipeline.evaluation.baselines import FeatureBaseline, TfidfEncoder, make_encoder, node_descriptions
 from pipeline.evaluation.runfolder import load_run
 from s3dsg.cli import run as cli

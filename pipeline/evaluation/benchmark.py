@@ -95,8 +95,8 @@ def detector_key(config: RunConfig) -> str:
 
 def build_scene_map(job: MapJob) -> MapRecord:
     """Fuse the scene's map unless a complete one is there (map.json is written last)."""
-    from pipeline.inputs.dataset import RobotDataset
     from pipeline.inputs.detections import detector_for
+    from pipeline.inputs.robot_dataset import RobotDataset
     from pipeline.mapping.fuse import build_map
 
     start = time.perf_counter()
@@ -133,7 +133,7 @@ def is_complete(run_dir: Path, config: RunConfig) -> bool:
 
 def run_job(job: Job) -> tuple[JobRecord, Cell]:
     """Run (unless complete), evaluate, and score the feature baselines on one (scene, method)."""
-    from pipeline.evaluation.relations import evaluate_scene
+    from pipeline.evaluation.relation_scores import evaluate_scene
     from pipeline.evaluation.report import make_report, write_report
     from pipeline.evaluation.runfolder import load_gt, load_run
 
@@ -165,7 +165,7 @@ def run_job(job: Job) -> tuple[JobRecord, Cell]:
 
 def _baselines(job: Job, run) -> dict[str, list]:
     """ALL and FAV with TF-IDF on this run's graph, scored against the dataset's queries."""
-    from pipeline.evaluation import queries as q
+    from pipeline.evaluation import query_answers as q
     from pipeline.evaluation.baselines import make_encoder
 
     qfile = q.load_queries(job.dataset / QUERIES)

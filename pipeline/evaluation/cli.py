@@ -63,7 +63,7 @@ def evaluate(
     iou_threshold: float,
 ) -> None:
     """Score RUN's activity relations against DATASET's: P/R/F1, splits, confusion, misses with reasons."""
-    from pipeline.evaluation.relations import evaluate_scene
+    from pipeline.evaluation.relation_scores import evaluate_scene
     from pipeline.evaluation.report import make_report, write_report
     from pipeline.evaluation.runfolder import load_gt
     from s3dsg.errors import InputError
@@ -153,7 +153,7 @@ def query(
     **reasoner,
 ) -> None:
     """Answer DATASET's social scene understanding queries from RUN's graph and score them (table IV)."""
-    from pipeline.evaluation import queries as q
+    from pipeline.evaluation import query_answers as q
     from pipeline.evaluation.runfolder import load_run
     from s3dsg.errors import InputError
 

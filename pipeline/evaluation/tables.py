@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from pipeline.evaluation.queries import QUERY_TYPES, QueryResult, summarise
+from pipeline.evaluation.query_answers import QUERY_TYPES, QueryResult, summarise
 from pipeline.evaluation.report import MeanMetrics, Metrics
 from s3dsg.io import atomic_write_bytes, atomic_write_text
 

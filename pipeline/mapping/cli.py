@@ -61,8 +61,8 @@ def map_command(
     """Fuse DATASET's per-frame detections into an object map, people excluded (ConceptGraphs-style),
     or import a ConceptGraphs map."""
     from pipeline.config import RunConfig
-    from pipeline.inputs.dataset import RobotDataset
     from pipeline.inputs.detections import detector_for
+    from pipeline.inputs.robot_dataset import RobotDataset
     from pipeline.mapping.fuse import summary_line, timed_build
 
     robot = RobotDataset(dataset)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.geometry import (
+from pipeline.backprojection import (
     DBSCAN_EPS,
     DBSCAN_MIN_POINTS,
     CachedCloud,

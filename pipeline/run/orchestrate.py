@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.config import RunConfig
-from pipeline.inputs.dataset import RobotDataset
+from pipeline.inputs.robot_dataset import RobotDataset
 from pipeline.reason.consolidate import Consolidator, sequence_speakers
 from pipeline.reason.perception import FramePerception
 from pipeline.run.frame import Later

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.geometry import (
+from pipeline.backprojection import (
     DBSCAN_EPS,
     DBSCAN_MIN_POINTS,
     CachedCloud,

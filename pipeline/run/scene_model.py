@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.config import RunConfig
-from pipeline.inputs.dataset import RobotDataset
+from pipeline.inputs.robot_dataset import RobotDataset
 from pipeline.reason.context import SceneEntity, estimate_head_pose
 from pipeline.reason.observations import Contact, PersonGeometry
 from pipeline.reason.perception import FramePerception, Mark, PersonInFrame, match_heads, mouth_motion
@@ -94,7 +94,7 @@ class SceneModel:
             yield fp
 
     def perceive(self, frame: int, prev) -> tuple[FramePerception, np.ndarray | None]:
-        from pipeline.geometry import backproject
+        from pipeline.backprojection import backproject
 
         t0 = time.perf_counter()
         ds, k = self.dataset, self.dataset.intrinsics
@@ -176,7 +176,7 @@ class SceneModel:
         """The fused people, their shapes and contacts, and every entity the people may see."""
         from scipy.spatial import cKDTree
 
-        from pipeline.geometry import voxel_down
+        from pipeline.backprojection import voxel_down
         from pipeline.mapping.objectmap import node_cloud
 
         self.people = self.tracker.people()

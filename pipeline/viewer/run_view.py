@@ -406,7 +406,7 @@ def overlay_summary(report: SceneReport) -> str:
 
 
 def build_overlay(run: Run, gt_root: Path) -> Overlay:
-    from pipeline.evaluation.relations import evaluate_scene
+    from pipeline.evaluation.relation_scores import evaluate_scene
     from pipeline.evaluation.runfolder import load_gt
 
     gt = load_gt(gt_root)

@@ -52,7 +52,7 @@ from synth.home.compose import ComposedScene
 from synth.home.output import COMPOSE_FILES, config_document, write_composed
 
 if TYPE_CHECKING:
-    from synth.render.heads import HeadObserver
+    from synth.render.head_observations import HeadObserver
     from synth.render.renderer import FrameImages, FrameRenderer
 
 TRAJECTORY_STREAM = 1
@@ -243,7 +243,7 @@ def render_frames(
     tick: Tick | None = None,
 ) -> dict[str, float]:
     """Render and write frames in this process: render here, encode and write on two threads."""
-    from synth.render.heads import HeadObserver
+    from synth.render.head_observations import HeadObserver
     from synth.render.ids import id_tables, semantic_lookup
     from synth.render.renderer import FrameRenderer
 
