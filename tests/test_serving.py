@@ -46,3 +46,21 @@ def test_ctrl_c_stops_and_leaves(mode: str) -> None:
     assert lines[0] == "stopping" and lines[-1] == "left"
     assert ("stopped" in lines) == (mode == "quick")  # a hanging stop is left behind
     assert time.monotonic() - start < 10
+
+
+def test_a_new_client_starts_above_the_south_side_looking_at_the_floor_centre() -> None:
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from s3dsg.serving import aim_initial_camera
+
+    server = SimpleNamespace(initial_camera=SimpleNamespace())
+    aim_initial_camera(server, np.array([0.0, 0.0, -0.1]), np.array([6.0, 8.0, 2.5]), back=0.6, up=0.8)
+    camera = server.initial_camera
+    assert np.allclose(camera.look_at, [3.0, 4.0, -0.1])  # the floor's centre; span 10 m
+    assert np.allclose(camera.position, [3.0, 4.0 - 6.0, -0.1 + 8.0])
+    assert camera.up == (0.0, 0.0, 1.0)
+    flat = SimpleNamespace(initial_camera=SimpleNamespace())
+    aim_initial_camera(flat, np.zeros(3), np.zeros(3), back=0.5, up=1.0)  # no extent: a 1 m span
+    assert np.allclose(flat.initial_camera.position, [0.0, -0.5, 1.0])

@@ -11,6 +11,7 @@ from annotate.annotation_scene import AnnotationScene, SceneEntity
 from annotate.app.overlay import wxyz
 from annotate.app.video import Video
 from s3dsg.geometry import Box3D
+from s3dsg.serving import aim_initial_camera
 
 OBJECT_COLOUR = (110, 140, 200)
 PERSON_COLOUR = (255, 120, 0)
@@ -30,13 +31,7 @@ def scene_bounds(scene: AnnotationScene) -> tuple[np.ndarray, np.ndarray]:
 
 def frame_camera(server: viser.ViserServer, scene: AnnotationScene) -> None:
     """Start clients above the scene's south side, looking at its centre."""
-    lo, hi = scene_bounds(scene)
-    centre = (lo + hi) / 2
-    centre[2] = lo[2]
-    span = float(np.linalg.norm((hi - lo)[:2])) or 1.0
-    server.initial_camera.look_at = centre
-    server.initial_camera.position = centre + np.array([0.0, -0.45 * span, 0.7 * span])
-    server.initial_camera.up = (0.0, 0.0, 1.0)
+    aim_initial_camera(server, *scene_bounds(scene), back=0.45, up=0.7)
 
 
 def ceiling_mask(scene: AnnotationScene) -> np.ndarray:

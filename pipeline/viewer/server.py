@@ -19,6 +19,7 @@ import numpy as np
 
 from pipeline.viewer.run_view import PERSON_COLOUR, Arc, RunView, load_image, load_view
 from s3dsg.serving import (
+    aim_initial_camera,
     serve_until_interrupted,  # at import: Ctrl-C right after the URL prints must land in its try
 )
 
@@ -145,12 +146,7 @@ def frame_camera(server: viser.ViserServer, view: RunView) -> None:
         lo, hi = corners.min(axis=0), corners.max(axis=0)
     else:
         lo, hi = np.zeros(3), np.ones(3)
-    centre = (lo + hi) / 2
-    centre[2] = lo[2]
-    span = float(np.linalg.norm((hi - lo)[:2])) or 1.0
-    server.initial_camera.look_at = centre
-    server.initial_camera.position = centre + np.array([0.0, -0.6 * span, 0.8 * span])
-    server.initial_camera.up = (0.0, 0.0, 1.0)
+    aim_initial_camera(server, lo, hi, back=0.6, up=0.8)
 
 
 def add_clouds(viewer: RunViewer) -> None:

@@ -23,6 +23,7 @@ from s3dsg.io import read_model
 from s3dsg.ply import read_ply
 from s3dsg.scene import SceneRecord
 from s3dsg.serving import (
+    aim_initial_camera,
     serve_until_interrupted,  # at import: Ctrl-C right after the URL prints must land in its try
 )
 from synth.viewers.plan_image import FRAME_COLOURS
@@ -266,11 +267,7 @@ def look_at_home(server: viser.ViserServer, record: SceneRecord) -> None:
     """Start clients above the home's south side, looking at its centre."""
     lo = np.min([r.lower for r in record.rooms], axis=0)
     hi = np.max([r.upper for r in record.rooms], axis=0)
-    centre = np.array([*(lo + hi) / 2, 0.0])
-    span = float(np.linalg.norm(hi - lo))
-    server.initial_camera.look_at = centre
-    server.initial_camera.position = centre + np.array([0.0, -0.6 * span, 0.8 * span])
-    server.initial_camera.up = (0.0, 0.0, 1.0)
+    aim_initial_camera(server, np.array([*lo, 0.0]), np.array([*hi, 0.0]), back=0.6, up=0.8)
 
 
 def add_cloud(view: DatasetView) -> None:
