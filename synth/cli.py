@@ -51,7 +51,8 @@ def workers_option(maximum: int, help: str) -> Decorator:
 
 @click.group(no_args_is_help=True)
 def app() -> None:
-    """Generate benchmark scenes: configs and presets."""
+    """Generate benchmark scenes: compose homes with posed people, render registered RGB-D with masks,
+    export them for other tools, validate, view, and run batches."""
 
 
 @app.command("config")
