@@ -12,7 +12,8 @@ from dataset_fixture import make_dataset
 
 from s3dsg.codecs import encode_exr, encode_png, read_depth, read_image
 from s3dsg.dataset import frame_path
-from synth.checks.dataset_contract import reprojection_error, validate_dataset
+from synth.checks.dataset_contract import validate_dataset
+from synth.checks.reprojection import reprojection_error
 from synth.exports import export
 
 
