@@ -4,7 +4,6 @@ instance ids the masks show with both."""
 from __future__ import annotations
 
 from s3dsg.dataset import FRAME_FILES, INSTANCES, SEMANTIC_CLASSES, InstanceTable, SemanticClasses
-from s3dsg.scene import SceneRecord
 from synth.checks.checked_dataset import CheckedDataset
 from synth.checks.frame_checks import FrameResult
 
@@ -12,7 +11,7 @@ from synth.checks.frame_checks import FrameResult
 def check_ids(ds: CheckedDataset) -> None:
     table: InstanceTable | None = ds.models.get(INSTANCES)
     classes: SemanticClasses | None = ds.models.get(SEMANTIC_CLASSES)
-    scene: SceneRecord | None = ds.models.get("scene.json")
+    entities = ds.entities()
     if table and classes:
         names = {c.index: c.name for c in classes.classes}
         for e in table.instances:
@@ -23,8 +22,7 @@ def check_ids(ds: CheckedDataset) -> None:
                     f"instance {e.instance_id}: semantic index {e.semantic_index} is {name!r}, "
                     f"not {e.semantic_class!r}",
                 )
-    if table and scene:
-        entities = {e.id: e for e in (*scene.objects, *scene.humans)}
+    if table and entities is not None:
         for e in table.instances:
             entity = entities.get(e.entity_id)
             if entity is None:
@@ -40,13 +38,13 @@ def check_ids(ds: CheckedDataset) -> None:
 def check_mask_ids(ds: CheckedDataset, frames: list[int], results: dict[int, FrameResult]) -> None:
     """Each instance id the masks show, once (at the first frame showing it), is listed in both."""
     table: InstanceTable | None = ds.models.get(INSTANCES)
-    scene: SceneRecord | None = ds.models.get("scene.json")
+    entities = ds.entities()
     first_seen: dict[int, int] = {}
     for f in frames:
         for iid in results[f].instance_ids:
             first_seen.setdefault(iid, f)
     listed = {e.instance_id for e in table.instances} if table else None
-    in_scene = {e.instance_id for e in (*scene.objects, *scene.humans)} if scene else None
+    in_scene = {e.instance_id for e in entities.values()} if entities is not None else None
     for iid, f in sorted(first_seen.items()):
         where = FRAME_FILES["instance"].format(frame=f)
         if listed is not None and iid not in listed:
