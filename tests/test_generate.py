@@ -282,7 +282,7 @@ def test_two_workers_give_the_same_bytes(dataset, tmp_path, config, cached_compo
 
 
 def test_contiguous_chunks():
-    from synth.generation.generate import contiguous_chunks
+    from synth.generation.frames import contiguous_chunks
 
     assert contiguous_chunks(list(range(5)), 2) in ([[0, 1, 2], [3, 4]], [[0, 1], [2, 3, 4]])
     assert contiguous_chunks([1], 4) == [[1]]

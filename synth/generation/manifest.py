@@ -1,0 +1,108 @@
+"""After the frames: the run's queries and, written last, the dataset's manifest."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from s3dsg.camera import Trajectory
+from s3dsg.dataset import (
+    FRAME_FILES,
+    HEADS,
+    INSTANCE_CLOUD,
+    INSTANCES,
+    INTRINSICS,
+    MANIFEST,
+    QUERIES,
+    SCENE_CLOUD,
+    SEMANTIC_CLASSES,
+    TRAJECTORY,
+    DatasetManifest,
+    FileEntry,
+)
+from s3dsg.io import write_model
+from s3dsg.scene import SceneRecord
+from synth.home.output import COMPOSE_FILES
+
+QUERIES_STREAM = 2
+
+
+def write_queries(out: Path, record: SceneRecord, seed: int) -> Path:
+    from synth.home.ground_truth_queries import make_queries
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, QUERIES_STREAM]))
+    return write_model(out / QUERIES, make_queries(record, rng))
+
+
+_FRAME_ENTRIES = {
+    "rgb": ("rgb", "colour, 8-bit sRGB, JPEG quality 95", None, None),
+    "depth": ("depth", "depth, one float32 channel `Z`", "metres", "along the camera's +z; 0 = no surface"),
+    "depth_mm": ("depth", "depth, uint16", "millimetres", "0 = no surface or beyond 65.535 m"),
+    "instance": ("instance_mask", "instance mask, uint16", None, "entity `instance_id`; 0 = none"),
+    "semantic": (
+        "semantic_mask",
+        "semantic mask, uint16",
+        None,
+        "index into `ids/semantic_classes.json`; 0 = none",
+    ),
+}
+
+
+def manifest_files(out: Path, record: SceneRecord, frames: int, formats: list[str]) -> list[FileEntry]:
+    """Every file and per-frame series of the dataset, as docs/dataset-format.md lists them."""
+    from synth.generation.contact_sheet import CONTACT_SHEET
+
+    cloud = "binary PLY: x, y, z float32; red, green, blue uint8; instance uint16"
+    entities = len(record.objects) + len(record.humans)
+    textures = len(list((out / "textures").glob("*.png")))
+    files = [
+        FileEntry(path=MANIFEST, kind="manifest", meaning="DatasetManifest: every file of the dataset"),
+        *(FileEntry(path=path, kind="compose", meaning=meaning) for path, meaning in COMPOSE_FILES.items()),
+        FileEntry(path="textures/{name}.png", kind="texture", meaning="images the stage's materials use",
+                  count=textures),
+        FileEntry(path=INTRINSICS, kind="camera", meaning="CameraIntrinsics", units="pixels",
+                  convention="OpenCV pinhole"),
+        FileEntry(path=TRAJECTORY, kind="camera", meaning="Trajectory: one camera-to-world pose per frame",
+                  units="metres", convention="world Z-up, OpenCV camera axes (x right, y down, z forward)"),
+        *(
+            FileEntry(path=FRAME_FILES[k], kind=kind, meaning=meaning, units=units, convention=conv,
+                      count=frames)
+            for k, (kind, meaning, units, conv) in _FRAME_ENTRIES.items()
+        ),
+        FileEntry(path=HEADS, kind="heads", meaning="HeadObservationsFile: oracle head observations of "
+                  "the people whose head is in view (centre, rotation, head box, visible fraction)",
+                  units="metres, pixels", convention="camera frame, OpenCV axes; head frame: x right, "
+                  "y down, z = gaze", count=frames),
+        FileEntry(path=INSTANCES, kind="ids", meaning="per instance id: entity id, class name, semantic "
+                  "class, semantic index, kind (object/human)"),
+        FileEntry(path=SEMANTIC_CLASSES, kind="ids", meaning="index, name and display colour of each "
+                  "semantic class; index 0 is `none`"),
+        FileEntry(path=SCENE_CLOUD, kind="pointcloud", meaning=f"ground-truth cloud of the scene ({cloud})",
+                  units="metres", convention="world"),
+        FileEntry(path=INSTANCE_CLOUD, kind="pointcloud", units="metres", convention="world",
+                  meaning=f"one entity's ground-truth cloud ({cloud})", count=entities),
+        FileEntry(path=QUERIES, kind="queries", meaning="QueriesFile: spatial, activity and functional "
+                  "queries with one or two human answers"),
+        *(FileEntry(path=f"exports/{name}/", kind="export", meaning=f"the dataset in {name}'s layout",
+                    convention="see its README.md") for name in formats),
+        FileEntry(path=CONTACT_SHEET, kind="preview", meaning="RGB, depth and instance thumbnails of a "
+                  "few frames"),
+    ]  # fmt: skip
+    return files
+
+
+def write_manifest(
+    out: Path, record: SceneRecord, trajectory: Trajectory, seed: int, formats: list[str]
+) -> Path:
+    intr = trajectory.intrinsics
+    manifest = DatasetManifest(
+        scene_id=record.scene_id,
+        seed=seed,
+        frames=len(trajectory.poses),
+        width=intr.width,
+        height=intr.height,
+        formats=formats,
+        files=manifest_files(out, record, len(trajectory.poses), formats),
+    )
+    return write_model(out / MANIFEST, manifest)
