@@ -11,15 +11,10 @@ from s3dsg.queries import QueriesFile
 from s3dsg.scene import SceneRecord
 from synth.config import load_config
 from synth.home.compose import compose
-from synth.home.ground_truth_queries import (
-    MARGIN_M,
-    MARGIN_RATIO,
-    NEXT_TO_M,
-    Candidate,
-    candidate_queries,
-    clear_best,
-    make_queries,
-)
+from synth.home.ground_truth_queries import candidate_queries, make_queries
+from synth.home.ground_truth_queries.candidates import Candidate
+from synth.home.ground_truth_queries.facts import MARGIN_M, MARGIN_RATIO, clear_best
+from synth.home.ground_truth_queries.spatial import NEXT_TO_M
 
 # Reading, talking + cooking, TV + calling: the scenarios asked for by name (people.required_scenarios)
 # so that the scenes keep them whatever else scenario drawing changes.
