@@ -64,17 +64,11 @@ def plan_jobs(config: SynthConfig, scenes: int, seed: int, formats: list[str]) -
 
 def check_batch(out: Path, batch: BatchFile) -> None:
     """Refuse a folder that holds another batch; say what differs."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
-    path = out / BATCH_FILE
-    if not path.is_file():
-        return
-    try:
-        found = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        raise InputError(f"{path}: unreadable; this folder holds something else, use another --out") from None
+    from synth.generation.resume import previous_record
+
+    found = previous_record(out, BATCH_FILE)
     want = json.loads(model_text(batch))
-    if found == want:
+    if found is None or found == want:
         return
     if found.get("seed") != want["seed"]:
         what = f"seed {found.get('seed')}"

@@ -19,18 +19,24 @@ from synth.config import SynthConfig
 from synth.home.output import config_document
 
 
-def check_resumable(out: Path, config: SynthConfig, seed: int) -> None:
-    """Refuse a folder that holds another run's output (another seed or config)."""
+def previous_record(out: Path, name: str) -> dict | None:
+    """The JSON record `name` an earlier run left in `out` (None for a new folder); InputError
+    when `out` is no folder or the record is unreadable."""
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
-    path = out / "config.json"
+    path = out / name
     if not path.is_file():
-        return
+        return None
     try:
-        found = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         raise InputError(f"{path}: unreadable; this folder holds something else, use another --out") from None
-    if found == config_document(config, seed):
+
+
+def check_resumable(out: Path, config: SynthConfig, seed: int) -> None:
+    """Refuse a folder that holds another run's output (another seed or config)."""
+    found = previous_record(out, "config.json")
+    if found is None or found == config_document(config, seed):
         return
     what = f"seed {found.get('seed')}" if found.get("seed") != seed else "a different config"
     raise InputError(f"{out} holds a dataset made with {what}; use another --out or delete it to start over")
