@@ -124,9 +124,15 @@ def reasoner_flags(values: dict[str, Any]) -> dict[str, Any]:
 # -- head observations: run and benchmark ------------------------------------------------------
 
 
-def heads_option(**kwargs: Any) -> Decorator:
+def heads_option(**overrides: Any) -> Decorator:
+    """`--heads`: a key of `HEAD_SOURCES` (a benchmark passes no default and checks it later)."""
+    from pipeline.inputs.heads import HEAD_SOURCES
+
+    settings = {"type": click.Choice(sorted(HEAD_SOURCES)), "default": "oracle", "show_default": True}
     return click.option(
-        "--heads", help="Head source: oracle (the render's files) or file (--heads-dir).", **kwargs
+        "--heads",
+        help="Head source: oracle (the render's files) or file (--heads-dir).",
+        **{**settings, **overrides},
     )
 
 

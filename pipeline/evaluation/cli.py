@@ -213,7 +213,7 @@ def query(
               help="A RunConfig JSON as the base (flags below override it).")  # fmt: skip
 @reasoner_options(reasoner=None)
 @detections_option(type=None, default=None, show_default="oracle")
-@heads_option(show_default="oracle")
+@heads_option(type=None, default=None, show_default="oracle")
 @head_noise_option(show_default="0.0")
 @seed_option(help="Seeds head noise.")
 @frame_stride_option()

@@ -21,13 +21,6 @@ from pipeline.run.methods import METHODS
 from s3dsg.cli.options import seed_option
 
 
-def _choices(table: str) -> list[str]:
-    from importlib import import_module
-
-    module, _, attr = table.partition(":")
-    return sorted(getattr(import_module(module), attr))
-
-
 @click.command("run")
 @click.argument("dataset", type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="The run folder.")
@@ -41,9 +34,7 @@ def _choices(table: str) -> list[str]:
 @detections_option()
 @detections_dir_option()
 @variant_option()
-@heads_option(
-    type=click.Choice(_choices("pipeline.inputs.heads:HEAD_SOURCES")), default="oracle", show_default=True
-)
+@heads_option()
 @click.option(
     "--heads-dir", type=click.Path(path_type=Path), help="Folder of %06d.json head files (--heads file)."
 )
