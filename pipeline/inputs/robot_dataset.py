@@ -15,7 +15,7 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 
 from s3dsg.camera import CameraIntrinsics, Trajectory
-from s3dsg.dataset import FRAME_FILES, INSTANCES, INTRINSICS, MANIFEST, TRAJECTORY, InstanceTable
+from s3dsg.dataset import FRAME_FILES, HEADS, INSTANCES, INTRINSICS, MANIFEST, TRAJECTORY, InstanceTable
 from s3dsg.errors import InputError
 from s3dsg.io import read_json, read_model
 
@@ -31,7 +31,6 @@ FORBIDDEN = (
     "pointclouds",
     "textures",
 )
-HEADS_FILE = "frames/heads/{frame:06d}.json"  # oracle head observations (docs/dataset-format.md)
 
 
 class RobotDataset:
@@ -122,4 +121,4 @@ class RobotDataset:
         return read_model(self.path(INSTANCES), InstanceTable)
 
     def heads_path(self, frame: int) -> Path:
-        return self.path(HEADS_FILE.format(frame=frame))
+        return self.path(HEADS.format(frame=frame))
