@@ -58,15 +58,16 @@ def sized(config, width: int, height: int, frames: int):
     return config.model_copy(update={"camera": camera})
 
 
-def bare_render(config, seed: int) -> tuple[float, int, int]:
-    """Seconds of bare render calls over the planned path; frames; triangles."""
+def bare_render(config, seed: int, scene=None) -> tuple[float, int, int]:
+    """Seconds of bare render calls over the planned path (of `scene`, composed if None);
+    frames; triangles."""
     from synth.generation.generate import plan_camera
     from synth.home.compose import compose
     from synth.render.ids import id_tables, semantic_lookup
     from synth.render.pyrender_scene import triangle_count
     from synth.render.renderer import FrameRenderer
 
-    scene = compose(config, seed)
+    scene = scene if scene is not None else compose(config, seed)
     trajectory = plan_camera(scene.record, config, seed)
     instances, _ = id_tables(scene.record)
     renderer = FrameRenderer(
@@ -115,6 +116,8 @@ def labeler_costs(config, seed: int) -> None:
     from synth.labelers import LABELERS
 
     scene = compose(config, seed)
+    bare_s, n, _ = bare_render(config, seed, scene)
+    print(f"  bare render calls: {bare_s / n * 1000:.0f} ms/frame (the ratios below are to these)")
     original = gen.scene_for
     gen.scene_for = lambda *args: scene
     runs = {
@@ -135,7 +138,9 @@ def labeler_costs(config, seed: int) -> None:
                 f", {k[6:-2]} {v / n * 1000:.0f} ms" for k, v in sorted(t.items()) if k.startswith("label_")
             )
             print(
-                f"  labelers {name}: frame stage {per_frame:.0f} ms/frame ({per_frame / base - 1:+.0%}); "
+                f"  labelers {name}: frame stage {per_frame:.0f} ms/frame ({per_frame / base - 1:+.0%}; "
+                f"{t['frames_s'] / bare_s:.2f}x the bare calls); "
+                f"faces {t.get('faces_s', 0.0) / n * 1000:.0f} ms, "
                 f"render calls {t['render_s'] / n * 1000:.0f} ms, "
                 f"encode+write {t['encode_write_s'] / n * 1000:.0f} ms{extra}"
             )

@@ -147,3 +147,27 @@ def test_faces_config_in_presets_and_bad_ranges(tmp_path):
         load_config("tiny", path)
     path.write_text("[faces]\nidle = false\n")
     assert not load_config("tiny", path).faces.idle
+
+
+def test_the_face_basis_matches_the_body_model(seated):
+    """Faces re-posed from the per-body basis equal the model's own forward pass (both builds),
+    and an unknown action or an idle one forced into the speech build is refused."""
+    from synth.people.face_basis import face_basis, posed_vertices
+    from synth.people.skeleton import transform_points
+
+    rng = np.random.default_rng(11)
+    for trial in range(8):
+        actions = bm.ALL_FACIAL_ACTIONS if trial % 2 else bm.FACIAL_ACTIONS
+        facial = {a: float(rng.uniform(0.0, 0.9)) for a in actions if rng.uniform() < 0.7}
+        model = bm.forward(seated.phenotype, seated.rotations, facial).vertices
+        want = transform_points(seated.root_transform, model)
+        got = posed_vertices(seated.phenotype, seated.rotations, seated.root_transform, facial)
+        assert np.abs(got - want).max() < 1e-9
+    still = posed_vertices(seated.phenotype, seated.rotations, seated.root_transform, {})
+    assert np.array_equal(still, seated.mesh.vertices)  # no action: the placed body itself
+    basis = face_basis(seated.phenotype, seated.rotations, seated.root_transform, idle_build=True)
+    assert all(0 < len(rows) < len(still) // 2 for rows, _ in basis.moves.values())  # local
+    with pytest.raises(ValueError, match="facial actions"):
+        posed_vertices(seated.phenotype, seated.rotations, seated.root_transform, {"wink": 1.0})
+    with pytest.raises(ValueError, match="idle build"):
+        bm.forward(seated.phenotype, seated.rotations, {"eyeBlinkLeft": 1.0}, idle_build=False)

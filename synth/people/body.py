@@ -183,10 +183,12 @@ def forward(
     phenotype: Mapping[str, float],
     pose: Mapping[str, np.ndarray] | None = None,
     facial: Mapping[str, float] | None = None,
+    idle_build: bool | None = None,
 ) -> BodyOutput:
     """Pose and shape the body: `pose` maps bone -> local rotation (3x3 or 4x4) in anny's
     default 'local-ref' parameterisation (world-aligned axes: a bone's rotation in the model
-    frame is the product of its ancestors' deltas and its own)."""
+    frame is the product of its ancestors' deltas and its own). The model build follows the
+    actions (the idle build where an idle action is set) unless `idle_build` names it."""
     import torch
 
     names = set(bone_names())
@@ -198,6 +200,10 @@ def forward(
     if set(facial) - set(ALL_FACIAL_ACTIONS):
         raise ValueError(f"facial actions must be among {ALL_FACIAL_ACTIONS}, got {sorted(facial)}")
     idle = any(facial.get(k, 0.0) != 0.0 for k in IDLE_ACTIONS)
+    if idle_build is not None:
+        if idle and not idle_build:
+            raise ValueError(f"idle actions {IDLE_ACTIONS} need the idle build")
+        idle = idle_build
     if not idle:  # the first build, as every face had before the idle actions
         facial = {k: v for k, v in facial.items() if k in FACIAL_ACTIONS}
     model = get_model(idle)

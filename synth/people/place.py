@@ -362,7 +362,9 @@ def _assemble(spec, pheno, rot, out, transform, facial, looks: Appearance, name:
 
 
 def reposed_meshes(placed: PlacedBody, facial: Mapping[str, float]) -> tuple[MeshData, list[MeshData]]:
-    """The body's whole mesh and parts with other facial actions: same pose, shape, placement."""
-    out = bm.forward(placed.phenotype, placed.rotations, {k: float(v) for k, v in facial.items()})
-    vertices = transform_points(placed.root_transform, out.vertices)
+    """The body's whole mesh and parts with other facial actions: same pose, shape, placement
+    (from the body's face basis: one model pass per action, not per call)."""
+    from synth.people.face_basis import posed_vertices
+
+    vertices = posed_vertices(placed.phenotype, placed.rotations, placed.root_transform, facial)
     return body_meshes(vertices, placed.appearance, placed.mesh.name.removesuffix("_body"))
