@@ -9,18 +9,25 @@ never shown to annotators.
 A capture (`s3dsg data import`) has neither: its entities come from a graph of it (`graph=`, a
 `pipeline run`'s `graph.json`: the fused object map's nodes plus the people the run
 reconstructed, all in the capture's world), and its backdrop is fused from its own RGB-D frames
-(`annotate.reconstruction`). Labels then name the graph's node ids.
+(`annotate.reconstruction`: a TSDF mesh, or a voxel cloud). Labels then name the graph's node ids.
+
+`backdrop` picks what is drawn behind the entities: "cloud" (the ground-truth cloud, else one
+fused from the frames), "tsdf" (a TSDF mesh of the frames, even where a ground-truth cloud
+exists) or "auto" (the ground-truth cloud where there is one, else the TSDF mesh).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from annotate.reconstruction import BackdropMesh, TsdfOptions
 from s3dsg.camera import Trajectory
 from s3dsg.dataset import INSTANCE_CLOUD, INSTANCES, RELATIONSHIPS, SCENE_CLOUD, TRAJECTORY, InstanceTable
 from s3dsg.entities import EntityId
@@ -34,6 +41,8 @@ from s3dsg.scene import SceneRecord
 MAX_POINTS = 1_000_000  # more than a browser draws smoothly
 NOT_TARGETS = {"floor", "ceiling", "wall"}  # structure: not offered as relation targets
 HEAD_BELOW_TOP = 0.12  # metres: a scanned person's head centre below the top of their points
+Backdrop = Literal["auto", "cloud", "tsdf"]
+BACKDROPS: tuple[Backdrop, ...] = ("auto", "cloud", "tsdf")
 
 
 class SceneEntity(BaseModel):
@@ -60,7 +69,8 @@ class SceneEntities(BaseModel):
 
 @dataclass
 class AnnotationScene:
-    """One scene's entities, camera path and point cloud; parts a folder lacks are None."""
+    """One scene's entities, camera path and backdrop (a point cloud or a mesh); parts a folder
+    lacks are None."""
 
     scene_id: str
     root: Path
@@ -69,6 +79,7 @@ class AnnotationScene:
     points: np.ndarray | None = None  # (N, 3) float32
     colours: np.ndarray | None = None  # (N, 3) uint8
     instances: np.ndarray | None = None  # (N,) instance ids
+    mesh: BackdropMesh | None = None  # the TSDF backdrop, in place of the points
     ground_truth: list[Relation] | None = None
     _by_id: dict[str, SceneEntity] = field(default_factory=dict, repr=False)
 
@@ -101,14 +112,54 @@ def kind_of(subject: SceneEntity, target: SceneEntity, frame: str) -> RelationKi
 
 
 def load_scene(
-    root: str | Path, with_points: bool = True, graph: str | Path | None = None
-) -> AnnotationScene:
-    """Read a dataset folder (entities from `graph` when given); an error names what is missing."""
+    root: str | Path, with_points: bool = True, graph: str | Path | None = None,
+    backdrop: Backdrop = "auto", tsdf: TsdfOptions | None = None, cache_dir: str | Path | None = None,
+    log: Callable[[str], None] | None = None,
+) -> AnnotationScene:  # fmt: skip
+    """Read a dataset folder (entities from `graph` when given); an error names what is missing.
+
+    `tsdf` and `cache_dir` (where TSDF meshes are kept; None: integrated every time) apply
+    when the backdrop is a TSDF mesh (`log` hears when one is integrated, not read from the cache);
+    `with_points=False` loads no backdrop at all."""
     root = Path(root)
     if not root.is_dir():
         raise InputError(f"{root}: no such dataset folder")
+    if backdrop not in BACKDROPS:
+        raise InputError(f"backdrop '{backdrop}' is not one of {', '.join(BACKDROPS)}")
+    kind = backdrop if backdrop != "auto" else _auto_backdrop(root)
+    if with_points and tsdf is not None and kind != "tsdf":
+        raise InputError(
+            f"{root}: TSDF options (--tsdf-voxel, --tsdf-stride) were given, but the backdrop is "
+            + _cloud_name(root)
+        )
     if graph is not None:
-        return _scene_from_graph(root, Path(graph), with_points)
+        scene = _scene_from_graph(root, Path(graph), with_points and kind == "cloud")
+    else:
+        scene = _scene_from_folder(root, with_points and kind == "cloud")
+    if with_points and kind == "tsdf":
+        if scene.trajectory is None:
+            raise InputError(f"{root}: no {TRAJECTORY} to integrate a TSDF backdrop from")
+        from annotate.reconstruction import tsdf_mesh
+
+        scene.mesh = tsdf_mesh(root, scene.trajectory, tsdf, cache_dir, log=log)
+    return scene
+
+
+def _auto_backdrop(root: Path) -> Backdrop:
+    """The ground-truth cloud where there is one, else a TSDF mesh where there are frames to
+    integrate (a capture), else "cloud" (which then finds nothing: a compose-only folder)."""
+    if (root / SCENE_CLOUD).is_file() or not (root / TRAJECTORY).is_file():
+        return "cloud"
+    return "tsdf"
+
+
+def _cloud_name(root: Path) -> str:
+    if (root / SCENE_CLOUD).is_file():
+        return "the ground-truth cloud (ask for the TSDF backdrop to mesh the frames instead)"
+    return "a point cloud"
+
+
+def _scene_from_folder(root: Path, with_points: bool) -> AnnotationScene:
     cloud = _read_cloud(root) if with_points else None
     if (root / "scene.json").is_file():
         record = read_model(root / "scene.json", SceneRecord)

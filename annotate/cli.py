@@ -73,17 +73,45 @@ def add_annotators(db: Path, names: tuple[str, ...], tokens_out: Path | None) ->
     "graph",
     type=click.Path(path_type=Path, dir_okay=False),
     help="Entities from this graph.json (a `pipeline run` on DATASET: its map's nodes and people) instead of "
-    "the dataset's ground truth; for captures. The backdrop is then fused from DATASET's RGB-D.",
+    "the dataset's ground truth; for captures. The backdrop is then made from DATASET's RGB-D.",
 )
-def serve(dataset: Path, db: Path, host: str, port: int, graph: Path | None) -> None:
+@click.option(
+    "--backdrop",
+    type=click.Choice(["auto", "cloud", "tsdf"]),
+    default="auto",
+    show_default=True,
+    help="What the 3D view shows behind the entities: cloud (the ground-truth point cloud; on a "
+    "capture, points fused from its RGB-D), tsdf (a TSDF mesh integrated from the RGB-D frames), auto "
+    "(the ground-truth cloud where the dataset has one, else the TSDF mesh).",
+)
+@click.option("--tsdf-voxel", type=click.FloatRange(0.01, 0.2), help="TSDF voxel edge in metres [0.03].")
+@click.option("--tsdf-stride", type=click.IntRange(1), help="Integrate every k-th frame into the TSDF [1].")
+@click.option(
+    "--backdrop-cache",
+    type=click.Path(path_type=Path, file_okay=False),
+    help="Where TSDF meshes are kept, so a restart does not integrate again "
+    "[$XDG_CACHE_HOME/s3dsg/backdrops, i.e. ~/.cache/s3dsg/backdrops].",
+)
+def serve(
+    dataset: Path, db: Path, host: str, port: int, graph: Path | None, backdrop: str,
+    tsdf_voxel: float | None, tsdf_stride: int | None, backdrop_cache: Path | None,
+) -> None:  # fmt: skip
     """Serve the browser annotator for the scene in DATASET (native layout)."""
     from annotate.annotation_scene import load_scene
+    from annotate.reconstruction import TsdfOptions, default_cache_dir
     from s3dsg.errors import InputError
 
+    tsdf = None
+    if tsdf_voxel is not None or tsdf_stride is not None:
+        given = {"voxel": tsdf_voxel, "stride": tsdf_stride}
+        tsdf = TsdfOptions(**{k: v for k, v in given.items() if v is not None})
     store = open_store(db, must_exist=False)
     if not store.annotator_names():
         raise InputError(f"{db}: no annotators yet; add some with `s3dsg annotate add-annotators`")
-    scene = load_scene(dataset, graph=graph)  # bad input fails before a port is bound
+    # bad input fails before a port is bound
+    cache = backdrop_cache or default_cache_dir()
+    scene = load_scene(dataset, graph=graph, backdrop=backdrop, tsdf=tsdf, cache_dir=cache,
+                       log=lambda message: click.echo(message, err=True))  # fmt: skip
     from annotate.app import serve_annotator  # viser loads only once the input is good
 
     if host not in ("127.0.0.1", "localhost", "::1"):

@@ -1,4 +1,5 @@
-"""The 3D scene every annotator sees (the shared `viser.scene`): points, clickable boxes, the camera path."""
+"""The 3D scene every annotator sees (the shared `viser.scene`): the backdrop (points or a TSDF mesh),
+clickable boxes, the camera path."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import viser
 from annotate.annotation_scene import AnnotationScene, SceneEntity
 from annotate.app.overlay import wxyz
 from annotate.app.video import Video
+from annotate.reconstruction import BackdropMesh
 from s3dsg.geometry import Box3D
 from s3dsg.serving import aim_initial_camera
 
@@ -19,10 +21,14 @@ PATH_COLOUR = (70, 70, 70)
 HEAD_RADIUS = 0.1
 POINT_SIZE = 0.012
 CEILING_SLACK = 0.03  # m: points this close to a ceiling's box count as ceiling
+BACKDROP_NODE = "/backdrop"
 PickCallback = Callable[[int, str], None]  # (viser client id, entity id)
 
 
 def scene_bounds(scene: AnnotationScene) -> tuple[np.ndarray, np.ndarray]:
+    if scene.mesh is not None and len(scene.mesh.vertices):
+        v = scene.mesh.vertices
+        return v.min(axis=0).astype(float), v.max(axis=0).astype(float)
     if scene.points is not None and len(scene.points):
         return scene.points.min(axis=0).astype(float), scene.points.max(axis=0).astype(float)
     corners = np.concatenate([e.box.corners() for e in scene.entities])
@@ -53,9 +59,12 @@ def ceiling_mask(scene: AnnotationScene) -> np.ndarray:
 def add_shared_scene(
     server: viser.ViserServer, scene: AnnotationScene, video: Video | None, on_pick: PickCallback
 ) -> None:
-    """Points (no ceiling: it hides the rooms from above), clickable boxes and people, the camera path."""
+    """The backdrop (no ceiling: it hides the rooms from above), clickable boxes and people, the
+    camera path."""
     s = server.scene
-    if scene.points is not None and len(scene.points):
+    if scene.mesh is not None and len(scene.mesh.triangles):
+        add_backdrop_mesh(s, scene.mesh)
+    elif scene.points is not None and len(scene.points):
         keep = ~ceiling_mask(scene)
         colours = scene.colours if scene.colours is not None else np.full_like(scene.points, 170, np.uint8)
         s.add_point_cloud("/cloud", scene.points[keep], colours[keep], point_size=POINT_SIZE,
@@ -67,6 +76,19 @@ def add_shared_scene(
         centres = video.poses[:, :3, 3]
         s.add_line_segments("/camera/path", np.stack([centres[:-1], centres[1:]], axis=1), PATH_COLOUR,
                             thickness=0.01)  # fmt: skip
+
+
+def add_backdrop_mesh(s: viser.SceneApi, mesh: BackdropMesh) -> None:
+    """The TSDF mesh with its vertex colours, as a GLB (viser's simple mesh takes one colour).
+
+    Its triangles face the side the cameras saw and glTF draws front faces only, so from above
+    the ceiling and the walls' outsides are not drawn: the rooms show without hiding a ceiling."""
+    import trimesh
+
+    tm = trimesh.Trimesh(vertices=mesh.vertices, faces=mesh.triangles, vertex_colors=mesh.colours,
+                         process=False)  # fmt: skip
+    # shadows from a whole-scene mesh cost every client a shadow pass for nothing
+    s.add_mesh_trimesh(BACKDROP_NODE, tm, cast_shadow=False, receive_shadow=False)
 
 
 def entity_nodes(s: viser.SceneApi, e: SceneEntity) -> list:
