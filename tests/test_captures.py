@@ -269,17 +269,22 @@ def test_a_capture_maps_runs_and_scores_as_the_scene_read_directly(scene, tmp_pa
     assert scores["capture"].split("(")[0] == scores["direct"].split("(")[0]
 
     # The annotator on the capture: entities are the run's graph nodes, people included, over a
-    # backdrop fused from the capture's own RGB-D that lies on the scene.
+    # backdrop made from the capture's own RGB-D that lies on the scene: by default a TSDF mesh
+    # (the capture has no ground-truth cloud), or a fused cloud.
     from annotate.annotation_scene import load_scene
     from s3dsg.graph import SocialSceneGraph
 
     graph_file = tmp_path / "run_capture" / "graph.json"
     graph = SocialSceneGraph.load(graph_file)
-    annotated = load_scene(capture, graph=graph_file)
+    annotated = load_scene(capture, graph=graph_file, cache_dir=tmp_path / "backdrops")
     assert {e.id for e in annotated.entities} == {n.id for n in graph.nodes()}
     assert [e.id for e in annotated.humans] == [h.id for h in graph.humans] and annotated.humans
-    assert annotated.points is not None and len(annotated.points) > 1000
-    assert (surface_distance(annotated.points) < 0.03).mean() > 0.95
+    assert annotated.points is None and annotated.mesh is not None and len(annotated.mesh.triangles) > 1000
+    assert (surface_distance(annotated.mesh.vertices) < 0.03).mean() > 0.90
+    assert len(list((tmp_path / "backdrops").glob("*.ply"))) == 1
+    fused = load_scene(capture, graph=graph_file, backdrop="cloud")
+    assert fused.mesh is None and fused.points is not None and len(fused.points) > 1000
+    assert (surface_distance(fused.points) < 0.03).mean() > 0.95
     db = tmp_path / "labels.db"
     assert cli(["annotate", "add-annotators", "ann_1", "--db", db], capsys)[0] == 0
     code, _, err = cli(["annotate", "serve", capture, "--db", db, "--map", tmp_path / "nope.json"], capsys)
