@@ -216,3 +216,11 @@ def test_bad_backdrop_options_are_one_line(flags, named, scene, tmp_path, capsys
     code = run(["annotate", "serve", str(scene.root), "--db", str(db), "--port", str(free_port()), *flags])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and named in err, err
+
+
+def test_the_default_cache_is_under_the_user_cache_folder(monkeypatch, tmp_path) -> None:
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert reconstruction.default_cache_dir() == tmp_path / "s3dsg" / "backdrops"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert reconstruction.default_cache_dir() == tmp_path / "home" / ".cache" / "s3dsg" / "backdrops"
