@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from s3dsg.geometry import Box3D, UnitVec3, Vec3
+from s3dsg.geometry import Box3D, Matrix4, UnitVec3, Vec3, check_rigid
 
 EntityId = Annotated[
     str,
@@ -61,6 +62,18 @@ class BodyParameters(_Model):
         default_factory=dict,
         description="bone name -> local rotation as an axis-angle vector (rad)",
     )
+    model_to_world: Matrix4 | None = Field(
+        default=None,
+        description="the body model's frame to the world, 4x4 row-major (column vectors): with the "
+        "phenotype and pose it gives the posed body (keypoints of an edited stage); None where unknown",
+    )
+
+    @field_validator("model_to_world")
+    @classmethod
+    def _rigid(cls, value: Matrix4 | None) -> Matrix4 | None:
+        if value is not None:
+            check_rigid(np.asarray(value, dtype=np.float64))
+        return value
 
 
 class HumanState(_Model):

@@ -223,3 +223,39 @@ def test_instances_apart_share_a_pass():
 
     rects = [(0, 0, 10, 10), (20, 0, 30, 10), (5, 5, 25, 8), _EVERYWHERE, (40, 40, 50, 50)]
     assert group_apart(rects) == [[0, 1, 4], [2], [3]]
+
+
+def test_keypoints_of_a_stage_read_back_follow_a_moved_person(tmp_path):
+    """An edited stage has no posed bodies: the keypoints come from each person's record, the
+    same as the run's, and a person moved in the stage takes them along; a record without the
+    body's placement gives none."""
+    from types import SimpleNamespace
+
+    from pxr import Gf, Usd, UsdGeom
+
+    from synth.config import load_config
+    from synth.home.compose import compose
+    from synth.labelers.keypoints import KeypointLabeler
+    from synth.usd.read import read_stage
+    from synth.usd.write import write_stage
+
+    scene = compose(load_config("tiny"), 3)
+    renderer = SimpleNamespace(intrinsics=K)
+    before = {pid: points for _, pid, points, _ in KeypointLabeler(scene, renderer).people}
+    assert len(before) == len(scene.record.humans) >= 2
+    path = write_stage(tmp_path, scene.record, scene.geometry, scene.textures)
+    stage = Usd.Stage.Open(str(path))
+    moved = sorted(before)[0]
+    op = UsdGeom.Xformable(stage.GetPrimAtPath(f"/World/People/{moved}")).GetOrderedXformOps()[0]
+    op.Set(op.Get() + Gf.Vec3d(0.5, -0.25, 0.0))
+    stage.GetRootLayer().Save()
+    record, geometry = read_stage(path)
+    after = {pid: points for _, pid, points, _ in KeypointLabeler(_Scene(record, geometry), renderer).people}
+    assert sorted(after) == sorted(before)
+    for pid, points in before.items():
+        shift = np.array([0.5, -0.25, 0.0]) if pid == moved else np.zeros(3)
+        assert np.abs(after[pid] - (points + shift)).max() < 1e-9
+    unplaced = record.model_copy(deep=True)
+    unplaced.humans[0].state.body.model_to_world = None
+    left = [pid for _, pid, _, _ in KeypointLabeler(_Scene(unplaced), renderer).people]
+    assert unplaced.humans[0].id not in left and len(left) == len(after) - 1

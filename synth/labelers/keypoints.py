@@ -18,6 +18,10 @@ body's left, model +X):
 
 The face vertices are picked once on the rest body (the mesh's topology is the same for every
 body); every point is then taken from each person's own posed body, still face, in the world.
+A scene read back from an (edited) stage has no posed bodies: there the body is posed again from
+its record (phenotype, axis-angle pose, `model_to_world`, which the stage keeps in the person's
+frame, so moving a person's prim moves their keypoints); a person whose record lacks the
+placement (stages written before it was recorded) gets no keypoints.
 
 States (Unity's, as COCO's visibility flags): 0 when the point is behind the camera or its
 nearest pixel lies outside the image; otherwise 1 (hidden) when the rendered depth at that pixel
@@ -32,6 +36,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -146,8 +151,34 @@ def keypoint_states(
     return uv, states
 
 
+@dataclass(frozen=True)
+class RecordedBody:
+    """What `body_keypoints` reads of a posed body, rebuilt from a person's record."""
+
+    phenotype: dict[str, float]
+    rotations: dict[str, np.ndarray]
+    facial_actions: dict[str, float]
+    root_transform: np.ndarray
+
+
+def recorded_body(person) -> RecordedBody | None:
+    """The body of a `ScenePerson` posed from its record, or None where it cannot be."""
+    from scipy.spatial.transform import Rotation
+
+    body = person.state.body
+    if body.model != "anny" or body.model_to_world is None:
+        return None
+    rotations = {
+        b: Rotation.from_rotvec(np.asarray(v, dtype=np.float64)).as_matrix() for b, v in body.pose.items()
+    }
+    facial = dict(person.state.facial_actions)
+    return RecordedBody(
+        dict(body.phenotype), rotations, facial, np.asarray(body.model_to_world, dtype=np.float64)
+    )
+
+
 class KeypointLabeler:
-    """COCO-17 keypoints of every person whose posed body is at hand (not for an edited stage)."""
+    """COCO-17 keypoints of every person: from the posed body, or posed again from the record."""
 
     name = "keypoints"
 
@@ -156,8 +187,9 @@ class KeypointLabeler:
         self.people: list[tuple[int, str, np.ndarray, np.ndarray]] = []
         bodies: Mapping[str, object] = scene.bodies
         for person in sorted(scene.record.humans, key=lambda h: h.instance_id):
-            if person.id in bodies:
-                points, tolerance = body_keypoints(bodies[person.id])
+            body = bodies.get(person.id) or recorded_body(person)
+            if body is not None:
+                points, tolerance = body_keypoints(body)
                 self.people.append((person.instance_id, person.id, points, tolerance))
 
     def frame_keypoints(self, frame: int, camera_to_world: np.ndarray, depth: np.ndarray) -> KeypointsFile:

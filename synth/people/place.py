@@ -90,8 +90,11 @@ class PlacedBody:
         return self.mesh.bounds()
 
     def body_parameters(self) -> BodyParameters:
-        """The record of the body model's inputs (phenotype and axis-angle pose)."""
-        return BodyParameters(model="anny", phenotype=dict(self.phenotype), pose=dict(self.pose))
+        """The record of the body model's inputs (phenotype, axis-angle pose, placement)."""
+        placement = tuple(tuple(float(x) for x in row) for row in np.asarray(self.root_transform))
+        return BodyParameters(
+            model="anny", phenotype=dict(self.phenotype), pose=dict(self.pose), model_to_world=placement
+        )
 
     def human_state(self, activity: str | None = None) -> HumanState:
         """The person's state for the scene record (still face: the placed facial actions)."""

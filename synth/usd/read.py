@@ -266,6 +266,10 @@ def _read_person(prim, frame: np.ndarray) -> dict[str, Any]:
             "pose": {b: _vec(r) for b, r in zip(bones, rotations, strict=True)},
         },
     }
+    model = _get(prim, "body:modelTransform", None)
+    if model is not None:  # USD's row-vector matrix, in the person's frame
+        world = frame @ np.array(model, dtype=float).T
+        state["body"]["model_to_world"] = tuple(tuple(float(x) for x in row) for row in world)
     _optionals(prim, state, {"activity": "activity"})
     data.update(
         state=state,

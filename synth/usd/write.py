@@ -305,6 +305,9 @@ def _write_person(stage, path, person: ScenePerson, frame: np.ndarray):
     bones = sorted(state.body.pose)
     _attr(prim, "body:pose:bones", "token[]", bones)
     _attr(prim, "body:pose:axisAngles", "double3[]", [state.body.pose[b] for b in bones])
+    if state.body.model_to_world is not None:  # in the person's frame, so moving the prim moves the body
+        model = to_local @ np.asarray(state.body.model_to_world, dtype=np.float64)
+        _attr(prim, "body:modelTransform", "matrix4d", Gf.Matrix4d(model.T.tolist()))
     _attr(prim, "scenario", "string", person.scenario)
     _optional(prim, "support", person.support)
     _optional(prim, "gazeTarget", person.gaze_target)
