@@ -60,3 +60,15 @@ class MeshData:
     def bounds(self) -> np.ndarray:
         """(2, 3): lower and upper corners."""
         return np.stack([self.vertices.min(0), self.vertices.max(0)])
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals (unit; zero for unused vertices)."""
+    tri = vertices[faces]
+    face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals = np.zeros_like(vertices)
+    flat = faces.reshape(-1)
+    for axis in range(3):
+        normals[:, axis] = np.bincount(flat, weights=np.repeat(face_n[:, axis], 3), minlength=len(vertices))
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)

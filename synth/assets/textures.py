@@ -18,11 +18,16 @@ import numpy as np
 from s3dsg.mesh import Material
 
 RGB = tuple[float, float, float]
-TextureKind = Literal["wood", "fabric", "tiles", "stone", "planks"]
+TextureKind = Literal["wood", "fabric", "tiles", "stone", "planks", "stripes", "checks", "plaid"]
+CLOTHING_KINDS = ("stripes", "checks", "plaid")  # garment patterns (synth/people/clothing.py)
+GARMENT_TILE_M = 0.25  # one repeat of every clothing pattern, so a garment's UVs serve each
 TEXTURE_SIZE = 256
 TEXTURE_VARIANTS = 16  # texture seeds per kind: enough variety, and homes share files
 # metres covered by one repeat of each texture, so grain and weave have a physical size
-TILE_METRES: dict[str, float] = {"wood": 0.7, "fabric": 0.25, "tiles": 1.2, "stone": 0.8, "planks": 1.0}
+TILE_METRES: dict[str, float] = {
+    "wood": 0.7, "fabric": 0.25, "tiles": 1.2, "stone": 0.8, "planks": 1.0,
+    **dict.fromkeys(CLOTHING_KINDS, GARMENT_TILE_M),
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -179,8 +184,58 @@ def _planks(rng: np.random.Generator, size: int) -> np.ndarray:
     return lum
 
 
-_MAKERS = {"wood": _wood, "fabric": _fabric, "tiles": _tiles, "stone": _stone, "planks": _planks}
-_KIND_SALT = {"wood": 11, "fabric": 23, "tiles": 37, "stone": 41, "planks": 53}
+def _bands(size: int, count: int, duty: float) -> np.ndarray:
+    """(size,) 1 inside `count` evenly spaced bands covering `duty` of the tile, 0 between,
+    with edges softened over a pixel and a half (whole bands per tile keep it tileable)."""
+    pitch = size / count
+    phase = (np.arange(size) + 0.5) / pitch % 1.0
+    distance = np.abs((phase - duty / 2 + 0.5) % 1.0 - 0.5)  # from the band's centre, in pitches
+    return np.clip((duty / 2 - distance) * pitch / 1.5 + 0.5, 0.0, 1.0)
+
+
+def _cloth(rng: np.random.Generator, size: int) -> np.ndarray:
+    """A faint fine weave under a print, so a garment is not a flat sheet of colour."""
+    threads = 64
+    u = np.arange(size)[None, :] * threads / size
+    v = np.arange(size)[:, None] * threads / size
+    over = (np.floor(u) + np.floor(v)) % 2
+    weave = np.where(over == 0, np.sin(np.pi * (u % 1.0)), np.sin(np.pi * (v % 1.0)))
+    return 0.92 + 0.05 * weave + 0.03 * _periodic_noise(rng, size, 8.0, 8.0)
+
+
+def _stripes(rng: np.random.Generator, size: int) -> np.ndarray:
+    """Bands across v (around a body, v runs up it): 3 to 6 a tile, darker by 35-60%."""
+    band = _bands(size, int(rng.integers(3, 7)), float(rng.uniform(0.3, 0.6)))
+    dark = float(rng.uniform(0.35, 0.6))
+    return np.clip((1.0 - dark * band)[:, None] * _cloth(rng, size), 0.0, 1.0)
+
+
+def _checks(rng: np.random.Generator, size: int) -> np.ndarray:
+    """Gingham: equal bands along u and v, darkest where they cross."""
+    count, dark = int(rng.integers(3, 7)), float(rng.uniform(0.3, 0.45))
+    band = _bands(size, count, 0.5)
+    lum = (1.0 - dark * band)[:, None] * (1.0 - dark * band)[None, :]
+    return np.clip(lum * _cloth(rng, size), 0.0, 1.0)
+
+
+def _plaid(rng: np.random.Generator, size: int) -> np.ndarray:
+    """Tartan-like: wide bands and thin lines, both along u and v."""
+    wide = int(rng.integers(2, 4))
+    bands = _bands(size, wide, float(rng.uniform(0.3, 0.45)))
+    lines = np.roll(_bands(size, wide * 2, 0.08), int(size / wide / 4))  # between the wide bands
+    a, b = float(rng.uniform(0.25, 0.4)), float(rng.uniform(0.3, 0.5))
+    across = (1.0 - a * bands) * (1.0 - b * lines)
+    return np.clip(across[:, None] * across[None, :] * _cloth(rng, size), 0.3, 1.0)
+
+
+_MAKERS = {
+    "wood": _wood, "fabric": _fabric, "tiles": _tiles, "stone": _stone, "planks": _planks,
+    "stripes": _stripes, "checks": _checks, "plaid": _plaid,
+}  # fmt: skip
+_KIND_SALT = {
+    "wood": 11, "fabric": 23, "tiles": 37, "stone": 41, "planks": 53,
+    "stripes": 61, "checks": 67, "plaid": 71,
+}  # fmt: skip
 # per-channel exponents: dark wood grain turns warmer, the others stay neutral
 _TINTS = {
     "wood": (1.0, 1.15, 1.4),
@@ -188,6 +243,7 @@ _TINTS = {
     "fabric": (1.0, 1.0, 1.0),
     "tiles": (1.0, 1.0, 1.0),
     "stone": (1.0, 1.0, 1.02),
+    **dict.fromkeys(CLOTHING_KINDS, (1.0, 1.0, 1.0)),
 }
 
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from s3dsg.camera import CameraIntrinsics
-from s3dsg.mesh import Material, MeshData
+from s3dsg.mesh import Material, MeshData, vertex_normals
 from s3dsg.scene import Room, SceneRecord
 
 Z_NEAR = 0.05  # m; the robot's camera never comes closer to a surface
@@ -121,18 +121,6 @@ def to_node_frame(parts: list[MeshData], local_to_node: np.ndarray) -> list[Mesh
         )
         for p in parts
     ]
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals (unit; zero for unused vertices)."""
-    tri = vertices[faces]
-    face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    normals = np.zeros_like(vertices)
-    flat = faces.reshape(-1)
-    for axis in range(3):
-        normals[:, axis] = np.bincount(flat, weights=np.repeat(face_n[:, axis], 3), minlength=len(vertices))
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
 
 
 def part_normals(part: MeshData) -> np.ndarray:
