@@ -1,26 +1,29 @@
 """How a person looks: skin, hair and clothing colours drawn per person, and the body's surface
-split into coloured parts (skin, hair, eyes, top, bottom, shoes)."""
+split into coloured parts (skin, hair, eyes, top, bottom, shoes), of which the garments may carry
+a pattern (a texture and its UV layout, `synth.people.clothing`)."""
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from s3dsg.mesh import Material, MeshData
 from synth.people import body as bm
+from synth.people.clothing import Garment, textured_part
 from synth.people.skeleton import FOOT, eyes_centre, vertex_group
 
 
 @dataclass(frozen=True)
 class Appearance:
-    """Colours (part name -> linear RGB) and clothing cut of one person."""
+    """Colours (part name -> linear RGB), clothing cut and patterned garments of one person."""
 
     colours: dict[str, tuple[float, float, float]]
     long_sleeves: bool
     hair: bool
+    garments: dict[str, Garment] = field(default_factory=dict)  # part name -> pattern; none: plain
 
 
 _SKIN_TONES = (
@@ -93,6 +96,11 @@ def _hair_mask() -> np.ndarray:
     return head & (hairline | temples | back)
 
 
+def part_split(looks: Appearance, part: str) -> tuple[np.ndarray, np.ndarray]:
+    """One of PART_NAMES for this cut: its vertex indices into the body and its faces."""
+    return _part_split(looks.long_sleeves, looks.hair)[PART_NAMES.index(part)]
+
+
 @functools.cache
 def _part_split(long_sleeves: bool, hair: bool) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """For each of PART_NAMES: its vertex indices and re-indexed faces."""
@@ -122,15 +130,22 @@ def _material_name(name: str, part: str) -> str:
 
 
 def body_meshes(vertices: np.ndarray, looks: Appearance, name: str) -> tuple[MeshData, list[MeshData]]:
-    """The whole body (skin) and its coloured parts, from world vertices."""
+    """The whole body (skin) and its coloured parts, from world vertices; patterned garments
+    as their layout says (the same UVs whatever the pose)."""
     mats = {
-        p: Material(name=_material_name(name, p), base_color=looks.colours[p], roughness=_ROUGHNESS[p])
+        p: Material(
+            name=_material_name(name, p),
+            base_color=looks.colours[p],
+            roughness=_ROUGHNESS[p],
+            texture=looks.garments[p].texture if p in looks.garments else None,
+        )
         for p in PART_NAMES
     }
     whole = MeshData(f"{name}_body", vertices, bm.triangles(), mats["skin"])
-    parts = [
-        MeshData(f"{name}_{p}", vertices[verts], faces, mats[p])
-        for p, (verts, faces) in zip(PART_NAMES, _part_split(looks.long_sleeves, looks.hair), strict=True)
-        if len(faces)
-    ]
+    parts = []
+    for p, (verts, faces) in zip(PART_NAMES, _part_split(looks.long_sleeves, looks.hair), strict=True):
+        if not len(faces):
+            continue
+        part = MeshData(f"{name}_{p}", vertices[verts], faces, mats[p])
+        parts.append(textured_part(part, looks.garments[p].layout, mats[p]) if p in looks.garments else part)
     return whole, parts
