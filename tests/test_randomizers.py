@@ -17,7 +17,7 @@ FRAMES = 4
 PHOTOMETRIC = [
     {"kind": "lighting", "sun_probability": 1.0},
     {"kind": "materials"},
-    {"kind": "people"},
+    {"kind": "people", "clothing_patterns": ["solid", "stripes", "checks", "plaid", "stripes"]},
     {"kind": "depth_noise", "holes": [0.01, 0.02]},
     {"kind": "rgb_noise"},
 ]
@@ -59,6 +59,14 @@ def test_every_table_entry_is_its_kind():
         ({"kind": "camera", "hfov_deg": [5.0, 80.0]}, "hfov_deg must lie within"),
         ({"kind": "depth_noise", "colour": 1}, r"depth_noise\.colour: Extra inputs"),
         ({"kind": "rgb_noise", "jpeg_quality": [95, 70]}, "low end above"),
+        (
+            {"kind": "people", "clothing_patterns": ["polka"]},
+            r"clothing_patterns\.0: Input should be",
+        ),
+        (
+            {"kind": "people", "clothing_patterns": []},
+            r"clothing_patterns: List should have at least",
+        ),
     ],
 )
 def test_bad_randomizer_is_one_clear_error(tmp_path, entry, message):
@@ -80,6 +88,16 @@ def test_bad_randomizer_exits_2_with_one_line(tmp_path, capsys):
     assert run(["synth", "config", "--preset", "tiny", "--config", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "fog" in err
+
+
+def test_bad_clothing_pattern_exits_2_with_one_line(tmp_path, capsys):
+    from s3dsg.cli import run
+
+    path = tmp_path / "c.toml"
+    path.write_text('[[randomizers]]\nkind = "people"\nclothing_patterns = ["stripes", "polka"]\n')
+    assert run(["synth", "config", "--preset", "tiny", "--config", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "clothing_patterns" in err and "'plaid'" in err
 
 
 def test_a_kind_listed_twice_is_refused():
@@ -259,6 +277,9 @@ def test_randomizers_are_recorded(runs):
     manifest = json.loads((runs["photometric"] / "manifest.json").read_text())
     assert [r["kind"] for r in manifest["randomizers"]] == [r["kind"] for r in PHOTOMETRIC]
     lighting = manifest["randomizers"][0]
+    people = manifest["randomizers"][2]["drawn"]
+    patterns = [looks[g] for looks in people.values() for g in ("top", "bottom")]
+    assert set(patterns) - {"solid"}  # the runs above cover patterned clothes
     assert 0.6 <= lighting["drawn"]["intensity_scale"] <= 1.4
     assert lighting["parameters"]["sun_probability"] == 1
     assert DEPTH_CLEAN in [f["path"] for f in manifest["files"]]
@@ -350,3 +371,137 @@ def test_the_pipeline_may_not_read_the_exact_depth(runs):
         robot.path(DEPTH_CLEAN.format(frame=0))
     noisy = robot.depth(0)  # what it reads is the sensor's
     assert (noisy == 0).any() and robot.path("frames/depth/000000.exr").is_file()
+
+
+# --- clothing patterns (the people randomizer) ------------------------------------------------
+
+
+def _dressed(composed, patterns: list[str]):
+    from synth.randomizers import randomize_scene
+
+    entry = {"kind": "people", "clothing_patterns": patterns}
+    return randomize_scene(_config([entry]).randomizers, composed, SEED)[0]
+
+
+def _looking_at(target: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """An OpenCV camera-to-world pose at `eye` looking at `target` (Z up)."""
+    z = (target - eye) / np.linalg.norm(target - eye)
+    x = np.cross(z, (0.0, 0.0, 1.0))
+    x /= np.linalg.norm(x)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = x, np.cross(z, x), z, eye
+    return pose
+
+
+def _render_person(scene, person_id: str):
+    from s3dsg.camera import CameraIntrinsics
+    from synth.render import FrameRenderer, id_tables, semantic_lookup
+
+    k = CameraIntrinsics(width=128, height=96, fx=110.0, fy=110.0, cx=64.0, cy=48.0)
+    body = scene.bodies[person_id]
+    ahead = np.array([*body.gaze_direction[:2], 0.0])
+    target = body.head_position - (0.0, 0.0, 0.5)
+    pose = _looking_at(target, target + 1.6 * ahead / np.linalg.norm(ahead))
+    lookup = semantic_lookup(id_tables(scene.record)[0])
+    renderer = FrameRenderer(scene.record, scene.geometry, scene.textures, k, lookup, scene.bodies)
+    return renderer.render_frame(0, pose)
+
+
+def test_a_pattern_changes_the_clothing_pixels_and_nothing_else(composed):
+    """Solid and striped clothes (same colours: the patterns are drawn after them): the same masks and
+    depth, other RGB inside the people's masks, the same RGB everywhere else."""
+    from scipy.ndimage import binary_dilation
+
+    solid, striped = _dressed(composed, ["solid"]), _dressed(composed, ["stripes"])
+    person = sorted(composed.bodies)[0]
+    assert [p.material.base_color for p in solid.geometry[person]] == [
+        p.material.base_color for p in striped.geometry[person]
+    ]
+    a, b = _render_person(solid, person), _render_person(striped, person)
+    assert np.array_equal(a.instance, b.instance) and np.array_equal(a.depth, b.depth)
+    people = np.isin(a.instance, [h.instance_id for h in composed.record.humans])
+    mine = a.instance == composed.record.entity(person).instance_id
+    assert mine.sum() > 500  # the person fills a good share of the view
+    changed = np.abs(a.rgb.astype(int) - b.rgb.astype(int)).max(axis=-1) > 8
+    assert changed[mine].mean() > 0.2
+    # Edge pixels outside a mask blend the person in (multisampling: a sliver of a garment may
+    # cover a pixel's samples but no pixel centre nearby; seen 1 px out at 1 px of margin): 2 px.
+    away = ~binary_dilation(people, iterations=2)
+    assert np.array_equal(a.rgb[away], b.rgb[away])
+
+
+def test_garment_uvs_are_the_same_in_every_pose(composed):
+    """A re-posed face and the body at rest carry the composed mesh's UVs, faces and texture."""
+    from synth.people import body as bm
+    from synth.people.appearance import body_meshes, part_split
+    from synth.people.clothing import garment_axis
+    from synth.people.face import face_parts
+
+    dressed = _dressed(composed, ["checks"])
+    for person, body in sorted(dressed.bodies.items()):
+        shown = {p.name: p for p in dressed.geometry[person]}
+        talking = face_parts(body, {"jawOpen": 0.6, "mouthClose": 0.0})
+        _, rest = body_meshes(bm.forward(body.phenotype).vertices, body.appearance, person)
+        for garment in ("top", "bottom"):
+            name = f"{person}_{garment}"
+            composed_part = shown[name]
+            assert composed_part.material.texture.startswith("textures/checks_")
+            for other in ({p.name: p for p in talking}[name], {p.name: p for p in rest}[name]):
+                assert np.array_equal(other.uvs, composed_part.uvs)
+                assert np.array_equal(other.faces, composed_part.faces)
+                assert other.material == composed_part.material
+            at_rest = {p.name: p for p in rest}[name].vertices
+            assert not np.allclose(at_rest, composed_part.vertices, atol=0.05)  # another pose indeed
+            # No triangle reaches across the back seam: each spans a small part of one repeat, but
+            # at the projection's pole (the crotch: a few triangles about the axis, on the rest mesh).
+            corners = at_rest[composed_part.faces]
+            radius = np.hypot(*(corners[..., :2] - garment_axis(at_rest)).transpose(2, 0, 1)).min(axis=1)
+            u = composed_part.uvs[composed_part.faces, 0]
+            span = u.max(axis=1) - u.min(axis=1)
+            assert span[radius > 0.03].max() < 0.5
+            if garment == "top":  # the axis runs inside the torso: a top has no pole
+                assert span.max() < 0.5
+            assert len(composed_part.vertices) > len(part_split(body.appearance, garment)[0])  # seam copies
+            assert composed_part.material.texture.removeprefix("textures/").removesuffix(".png") in (
+                dressed.textures
+            )
+    assert all(not p.material.texture for p in composed.geometry[person])  # the composed scene as it was
+
+
+def test_patterns_survive_the_usd_round_trip(composed, tmp_path):
+    """Written and read back: each garment's texture, UVs and image; the randomizer on a read-back
+    stage (no bodies) keeps UVs it finds and lays out a garment that has none."""
+    from synth.generation.generate import stage_textures
+    from synth.usd import read_stage, write_stage
+
+    dressed = _dressed(composed, ["solid", "plaid"])
+    stage = write_stage(tmp_path, dressed.record, dressed.geometry, dressed.textures)
+    _, geometry = read_stage(stage)
+    textures = stage_textures(stage, geometry)
+    patterned = 0
+    for person in dressed.bodies:
+        for before, after in zip(dressed.geometry[person], geometry[person], strict=True):
+            assert after.material.texture == before.material.texture
+            if before.material.texture is None:
+                continue
+            patterned += 1
+            assert np.array_equal(after.uvs, before.uvs.astype(np.float32))
+            name = before.material.texture.removeprefix("textures/").removesuffix(".png")
+            assert np.array_equal(textures[name], dressed.textures[name])
+    assert patterned  # seed 3 draws plaid for some garment
+    from synth.home.compose import ComposedScene
+
+    read_back = ComposedScene(dressed.record, geometry, textures)
+    again = _dressed(read_back, ["stripes"])
+    kept = laid_out = 0
+    for person in dressed.bodies:
+        for old, new in zip(geometry[person], again.geometry[person], strict=True):
+            if old.name.endswith(("_top", "_bottom")):
+                assert new.material.texture.startswith("textures/stripes_") and new.uvs is not None
+                if old.uvs is not None:
+                    assert np.array_equal(new.uvs, old.uvs) and np.array_equal(new.faces, old.faces)
+                    kept += 1
+                else:  # laid out here, on the mesh as posed: the same surface, the seam's copies added
+                    assert len(new.faces) == len(old.faces) and len(new.vertices) >= len(old.vertices)
+                    laid_out += 1
+    assert kept and laid_out

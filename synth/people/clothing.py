@@ -39,19 +39,30 @@ class Garment:
     layout: GarmentLayout
 
 
+def garment_axis(vertices: np.ndarray) -> np.ndarray:
+    """(2,) XY of the vertical axis a garment's UVs turn about: the centre of the XY bounds of
+    its middle third in height (a top's chest, trousers' thighs), so sleeves held out or
+    forward do not pull it off the torso, where it would pierce the front of the neck."""
+    v = np.asarray(vertices, dtype=np.float64)
+    low, high = float(v[:, 2].min()), float(v[:, 2].max())
+    middle = v[(v[:, 2] >= low + (high - low) / 3) & (v[:, 2] <= high - (high - low) / 3), :2]
+    middle = middle if len(middle) else v[:, :2]
+    return 0.5 * (middle.min(axis=0) + middle.max(axis=0))
+
+
 def cylinder_layout(vertices: np.ndarray, faces: np.ndarray, tile_m: float | None = None) -> GarmentLayout:
-    """UVs about the vertical axis through the centre of the vertices' XY bounds (`tile_m`
-    metres a repeat, default `GARMENT_TILE_M`).
+    """UVs about `garment_axis` (`tile_m` metres a repeat, default `GARMENT_TILE_M`).
 
     In the model frame (the face looks along -Y) u is 0 at the front and the seam at the back;
-    for world vertices the seam falls where +Y points, still with no triangle across it."""
+    for world vertices the seam falls where +Y points, still with no triangle across it. Where
+    the axis meets the surface (the crotch of trousers) u turns fast: a pole of the projection,
+    a few triangles within centimetres of it."""
     from synth.assets.textures import GARMENT_TILE_M  # here: the asset library loads trimesh
 
     tile_m = GARMENT_TILE_M if tile_m is None else tile_m
     v3 = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    centre = 0.5 * (v3[:, :2].min(axis=0) + v3[:, :2].max(axis=0))
-    d = v3[:, :2] - centre
+    d = v3[:, :2] - garment_axis(v3)
     theta = np.arctan2(d[:, 0], -d[:, 1])  # 0 along -Y, +-pi along +Y
     radius = float(np.median(np.hypot(d[:, 0], d[:, 1])))
     repeats = max(1, round(2 * np.pi * radius / tile_m))  # whole repeats per turn: no seam in the print
