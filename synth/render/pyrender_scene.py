@@ -26,6 +26,7 @@ AMBIENT = (0.12, 0.12, 0.12)
 LIGHT_BELOW_CEILING = 0.5  # m; closer, the ceiling above a light burns out
 LIGHT_INTENSITY_PER_M2 = 0.8  # candela per square metre of floor, shared by the room's lights
 LIGHT_COLOR = (1.0, 0.96, 0.9)  # warm white
+LIGHT_PASSING_MATERIALS = frozenset({"glass"})  # casts no shadow: the sun shines in through window panes
 
 
 @dataclass
@@ -41,6 +42,7 @@ class RenderScene:
     seg_colors: dict[Any, tuple[int, int, int]] = field(default_factory=dict)
     materials: dict[str, Any] = field(default_factory=dict)  # material name -> pyrender material
     textures: Mapping[str, np.ndarray] = field(default_factory=dict)
+    sun_shadows: bool = False  # the colour pass draws the spot lights' (the sun's) shadows
 
 
 def _ordered_scene_class():
@@ -57,6 +59,17 @@ def _ordered_scene_class():
         def light_nodes(self):
             lights = self._point_light_nodes | self._spot_light_nodes | self._directional_light_nodes
             return sorted(lights, key=_node_key)
+
+        @property
+        def bounds(self):
+            # Fixed when the scene is built: pyrender's own (numpy 2 breaks it: `np.infty`) would
+            # follow the faces as they move, and it sizes the shadow maps' depth range.
+            return self.fixed_bounds
+
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            self.casts_no_shadow: set = set()  # mesh nodes left out of shadow maps (window glass)
+            self.fixed_bounds = np.zeros((2, 3))  # (lower, upper) corners of every mesh, world
 
     return _OrderedScene
 
@@ -202,6 +215,8 @@ def add_part(rs: RenderScene, entity_id: str, index: int, part: MeshData):
     node = pyrender.Node(name=name, mesh=pyrender_mesh(rs, part, name), matrix=rs.node_poses[entity_id])
     rs.scene.add_node(node)
     rs.seg_colors[node] = instance_color(rs.instance_ids[entity_id])
+    if part.material.name in LIGHT_PASSING_MATERIALS:
+        rs.scene.casts_no_shadow.add(node)
     return node
 
 
@@ -221,6 +236,7 @@ def swap_entity_parts(rs: RenderScene, entity_id: str, new_parts: list[MeshData]
         if not rewrite_vertices(node.mesh.primitives[0], new):
             rs.scene.remove_node(node)
             del rs.seg_colors[node]
+            rs.scene.casts_no_shadow.discard(node)
             rs.nodes[entity_id][index] = add_part(rs, entity_id, index, new)
         rs.parts[entity_id][index] = new
         changed += 1
@@ -305,7 +321,7 @@ def add_lights(rs: RenderScene, rooms: list[Room], lighting=None) -> int:
         light = pyrender.SpotLight(
             color=beam.color,
             intensity=beam.intensity,
-            innerConeAngle=0.0,
+            innerConeAngle=np.radians(beam.inner_cone_deg),
             outerConeAngle=np.radians(beam.cone_deg),
         )
         rs.scene.add_node(pyrender.Node(name=f"light_{n:03d}", light=light, matrix=_aim(beam)))
@@ -365,7 +381,17 @@ def build_render_scene(
         rs.parts[eid] = to_node_frame(parts, local_to_node)
         rs.nodes[eid] = [add_part(rs, eid, i, p) for i, p in enumerate(rs.parts[eid])]
     add_lights(rs, record.rooms, lighting)
+    scene.fixed_bounds = world_bounds(rs)
+    rs.sun_shadows = lighting is not None and lighting.sun_shadows and bool(lighting.sun)
     return rs
+
+
+def world_bounds(rs: RenderScene) -> np.ndarray:
+    """(2, 3) lower and upper world corners of every mesh shown (zeros for an empty scene)."""
+    points = [apply_transform(rs.node_poses[eid], p.vertices) for eid, ps in rs.parts.items() for p in ps]
+    if not points:
+        return np.zeros((2, 3))
+    return np.array([np.min([q.min(0) for q in points], 0), np.max([q.max(0) for q in points], 0)])
 
 
 def triangle_count(rs: RenderScene) -> int:

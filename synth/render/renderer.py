@@ -4,6 +4,7 @@ One `pyrender.OffscreenRenderer` serves the whole process (a second one fails on
 `FrameRenderer`s share it. A frame is two passes: the lit, multisampled colour pass and one
 flat segmentation pass whose colours encode instance ids; the semantic mask follows by table
 lookup, and depth comes with the segmentation pass, sampled at pixel centres like the masks.
+With the sun's shadows on (`RenderScene.sun_shadows`), only the colour pass draws them.
 Speakers' faces are re-posed per frame from their tracks.
 """
 
@@ -54,9 +55,31 @@ def offscreen_renderer(width: int, height: int):
 
     if _OFFSCREEN is None:
         _OFFSCREEN = pyrender.OffscreenRenderer(width, height)
+        _leave_glass_out_of_shadow_maps(_OFFSCREEN._renderer)
     else:
         _OFFSCREEN.viewport_width, _OFFSCREEN.viewport_height = width, height
     return _OFFSCREEN
+
+
+def _leave_glass_out_of_shadow_maps(renderer) -> None:
+    """Make a pyrender renderer hide the scene's `casts_no_shadow` meshes (window glass, see
+    `pyrender_scene.LIGHT_PASSING_MATERIALS`) while it draws a shadow map, so sunlight passes
+    the panes; pyrender has no per-mesh switch for it. The colour and segmentation passes still
+    draw them. Relies on pyrender 0.1.45's `Renderer._shadow_mapping_pass(scene, light_node,
+    flags)`, which skips meshes whose `is_visible` is False."""
+    draw_shadow_map = renderer._shadow_mapping_pass
+
+    def without_glass(scene, light_node, flags):
+        hidden = [n.mesh for n in getattr(scene, "casts_no_shadow", ()) if n.mesh.is_visible]
+        for mesh in hidden:
+            mesh.is_visible = False
+        try:
+            return draw_shadow_map(scene, light_node, flags)
+        finally:
+            for mesh in hidden:
+                mesh.is_visible = True
+
+    renderer._shadow_mapping_pass = without_glass
 
 
 def box_corners(rs: RenderScene, entity_id: str, margin: float) -> np.ndarray:
@@ -161,7 +184,10 @@ class FrameRenderer:
         rs = self.scene
         rs.scene.set_pose(rs.camera_node, convert_camera_axes(camera_to_world, "opencv", "opengl"))
         start = time.perf_counter()
-        rgb, _ = self.renderer.render(rs.scene)
+        # Shadows in the colour pass only: pyrender draws no shadow maps for the SEG pass, and
+        # the masks and depth come from that one, so they are the same with and without.
+        colour_flags = pyrender.RenderFlags.SHADOWS_SPOT if rs.sun_shadows else pyrender.RenderFlags.NONE
+        rgb, _ = self.renderer.render(rs.scene, colour_flags)
         # Depth from the segmentation pass: drawn without multisampling, it is sampled at pixel
         # centres like the masks, while the colour pass's depth is one off-centre MSAA sample.
         seg, depth = self.renderer.render(rs.scene, pyrender.RenderFlags.SEG, rs.seg_colors)
