@@ -350,3 +350,94 @@ def test_the_pipeline_may_not_read_the_exact_depth(runs):
         robot.path(DEPTH_CLEAN.format(frame=0))
     noisy = robot.depth(0)  # what it reads is the sensor's
     assert (noisy == 0).any() and robot.path("frames/depth/000000.exr").is_file()
+
+
+# --- the sun's shadows --------------------------------------------------------------------------
+
+
+def _sunlit_frames(composed, **lighting) -> tuple[dict, object, np.ndarray]:
+    """Frames of the living room's first window seen from across the room: with the shadowed
+    sun, with the same beams but the colour pass's shadows off, with the unshadowed sun, and
+    with the shadowed sun where the glass casts a shadow like any other mesh."""
+    from dataclasses import replace
+    from unittest import mock
+
+    import synth.render.pyrender_scene as pyrender_scene
+    from s3dsg.camera import CameraIntrinsics, look_at
+    from synth.randomizers.lighting import LightingRandomizer
+    from synth.render.ids import id_tables, semantic_lookup
+    from synth.render.renderer import FrameRenderer
+
+    window = next(o for o in composed.record.openings if o.kind == "window")
+    centre, inward = np.asarray(window.center), np.asarray(window.normal)
+    pose = look_at(centre + inward * 4.5 + (0, 0, 0.1), centre + inward * 1.5 - (0, 0, 1.2))
+    k = CameraIntrinsics(width=160, height=120, fx=100.0, fy=100.0, cx=79.5, cy=59.5)
+    lookup = semantic_lookup(id_tables(composed.record)[0])
+    # The sun through this window alone: other windows' beams, blocked by walls with shadows
+    # on, would darken its patch too.
+    one_window = replace(composed, record=composed.record.model_copy(update={"openings": [window]}))
+    frames = {}
+    for name, shadows in (("on", True), ("flag_off", True), ("unshadowed", False), ("glass_casts", True)):
+        randomizer = LightingRandomizer(sun_probability=1.0, sun_shadows=shadows, **lighting)
+        lit, _ = randomizer.scene(one_window, np.random.default_rng(0))
+        scene_lighting = lit.lighting if name != "flag_off" else replace(lit.lighting, sun_shadows=False)
+        passing = frozenset() if name == "glass_casts" else pyrender_scene.LIGHT_PASSING_MATERIALS
+        with mock.patch.object(pyrender_scene, "LIGHT_PASSING_MATERIALS", passing):
+            renderer = FrameRenderer(
+                lit.record, lit.geometry, lit.textures, k, lookup, lit.bodies, scene_lighting
+            )
+        frames[name] = renderer.render(pose)
+        if name == "on":
+            beam = lit.lighting.sun[0]
+    return frames, (window, beam), pose
+
+
+@pytest.fixture(scope="module")
+def sunlit(composed):
+    return _sunlit_frames(composed, sun_elevation_deg=(35.0, 35.0))
+
+
+def test_sun_shadows_leave_masks_and_depth(sunlit):
+    frames, _, _ = sunlit
+    on = frames["on"]
+    for other in (frames["flag_off"], frames["unshadowed"], frames["glass_casts"]):
+        assert np.array_equal(on.instance, other.instance) and np.array_equal(on.semantic, other.semantic)
+        assert np.array_equal(on.depth, other.depth)
+    assert not np.array_equal(on.rgb, frames["unshadowed"].rgb)
+
+
+def test_the_sun_shines_through_the_window_and_is_blocked_elsewhere(sunlit, composed):
+    """Floor points whose line to the sun passes the window's glass stay sunlit (the pane casts
+    no shadow); those behind the wall beside it lose the sun; something in the room (furniture,
+    people, the frame) shades part of the window's patch. Shadows only ever take light away."""
+    frames, (window, beam), pose = sunlit
+    on, off = frames["on"], frames["flag_off"]
+    light, light_off, light_glass = (
+        np.asarray(f.rgb, dtype=np.int32).sum(-1) for f in (on, off, frames["glass_casts"])
+    )
+    assert (light <= light_off + 3).all()  # rounding aside, a shadow never adds light
+    floor_ids = [o.instance_id for o in composed.record.objects if o.semantic_class == "floor"]
+    v, u = np.nonzero(np.isin(on.instance, floor_ids) & (on.depth > 0))
+    z = on.depth[v, u].astype(np.float64)
+    camera = np.stack([(u - 79.5) / 100.0 * z, (v - 59.5) / 100.0 * z, z], axis=1)
+    points = camera @ pose[:3, :3].T + pose[:3, 3]
+    # Where each point's line to the light crosses the window's wall plane.
+    sun = np.asarray(beam.position)
+    centre, inward = np.asarray(window.center), np.asarray(window.normal)
+    t = ((centre - points) @ inward) / ((sun - points) @ inward)
+    crossing = points + t[:, None] * (sun - points) - centre
+    across = np.abs(crossing @ np.cross(inward, (0.0, 0.0, 1.0)))
+    up = np.abs(crossing[:, 2])
+    through = (across < window.width / 2 - 0.1) & (up < window.height / 2 - 0.1)
+    beside = (across > window.width / 2 + 0.15) | (up > window.height / 2 + 0.15)
+    to_point = points - sun
+    cos_axis = (to_point @ np.asarray(beam.direction)) / np.linalg.norm(to_point, axis=1)
+    in_cone = cos_axis > np.cos(np.radians(beam.inner_cone_deg))
+    through, beside = through & in_cone, beside & in_cone
+    assert through.sum() > 1000 and beside.sum() > 200
+    shaded = (light_off - light)[v, u] > 30  # a sum over the three channels
+    assert shaded[beside].mean() > 0.95  # the wall beside the window blocks the sun
+    # Through the window, the sofa and table in the beam shade part of the patch (0.59 of its
+    # pixels here) and the rest is sunlit; with the glass casting a shadow, all would be dark.
+    assert 0.2 < shaded[through].mean() < 0.8
+    assert ((light_off - light_glass)[v, u] > 30)[through].mean() > 0.95
