@@ -11,8 +11,9 @@
    every labeler off (today's frame loop), every one but normals, and all (synth/labelers/), the
    scene composed once; per labeler its compute on the render thread (`label_<name>_s`);
 5. with `--randomizer-costs`: the frame stage (render, sensor stage, encode, write) of one composed
-   scene without randomizers, with each randomizer alone (its default parameters) and with all,
-   per frame, and the sensor stage's own time per frame (it runs on the writer threads);
+   scene without randomizers, with each randomizer alone (its default parameters), with a sun
+   always drawn (shadowed, the default, and unshadowed) and with all, per frame, and the sensor
+   stage's own time per frame (it runs on the writer threads);
 6. with `--sensor-costs DATASET`: only the per-frame randomizers (camera exposure, rgb_noise,
    depth_noise, all three) on a rendered dataset's frames and poses, on this thread: wall and
    this thread's CPU time per frame (the CPU time is what a loaded machine inflates least).
@@ -154,6 +155,9 @@ def frame_costs(config, seed: int) -> None:
     variants = (
         [("none", [])]
         + [(k, [{"kind": k}]) for k in RANDOMIZERS]
+        # The default lighting draws a sun on half the scenes: these two always have one.
+        + [("sun", [{"kind": "lighting", "sun_probability": 1.0}])]
+        + [("sun_no_shadow", [{"kind": "lighting", "sun_probability": 1.0, "sun_shadows": False}])]
         + [("all", [{"kind": k} for k in RANDOMIZERS])]
     )
     baseline = None
