@@ -441,3 +441,35 @@ def test_the_sun_shines_through_the_window_and_is_blocked_elsewhere(sunlit, comp
     # pixels here) and the rest is sunlit; with the glass casting a shadow, all would be dark.
     assert 0.2 < shaded[through].mean() < 0.8
     assert ((light_off - light_glass)[v, u] > 30)[through].mean() > 0.95
+
+
+def test_shadow_maps_drawn_once_give_the_same_frames(composed):
+    """The sun's shadow maps are drawn once per scene and reused: a frame is the same bytes
+    rendered first, after other frames, and after another scene's render dropped the maps."""
+    from s3dsg.camera import CameraIntrinsics, look_at
+    from synth.randomizers.lighting import LightingRandomizer
+    from synth.render.ids import id_tables, semantic_lookup
+    from synth.render.renderer import FrameRenderer
+
+    k = CameraIntrinsics(width=96, height=72, fx=60.0, fy=60.0, cx=47.5, cy=35.5)
+    lookup = semantic_lookup(id_tables(composed.record)[0])
+    lit, _ = LightingRandomizer(sun_probability=1.0).scene(composed, np.random.default_rng(1))
+    assert lit.lighting.sun_shadows
+
+    def renderer(lighting):
+        return FrameRenderer(lit.record, lit.geometry, lit.textures, k, lookup, lit.bodies, lighting)
+
+    windows = [o for o in composed.record.openings if o.kind == "window"]
+    poses = [
+        look_at(np.asarray(w.center) + np.asarray(w.normal) * 4.0, np.asarray(w.center) - (0, 0, 1.0))
+        for w in windows[:2]
+    ]
+    sunny = renderer(lit.lighting)
+    first = sunny.render(poses[0]).rgb
+    sunny.render(poses[1])
+    again = sunny.render(poses[0]).rgb
+    renderer(None).render(poses[1])  # another scene: pyrender drops the first one's maps
+    after_other = sunny.render(poses[0]).rgb
+    fresh = renderer(lit.lighting).render(poses[0]).rgb
+    assert np.array_equal(first, again) and np.array_equal(first, after_other)
+    assert np.array_equal(first, fresh)

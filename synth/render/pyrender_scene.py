@@ -69,6 +69,7 @@ def _ordered_scene_class():
         def __init__(self, *args, **kwargs) -> None:
             super().__init__(*args, **kwargs)
             self.casts_no_shadow: set = set()  # mesh nodes left out of shadow maps (window glass)
+            self.shadow_maps_drawn: set = set()  # light nodes whose shadow map is up to date
             self.fixed_bounds = np.zeros((2, 3))  # (lower, upper) corners of every mesh, world
 
     return _OrderedScene

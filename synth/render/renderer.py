@@ -11,6 +11,7 @@ Speakers' faces are re-posed per frame from their tracks.
 from __future__ import annotations
 
 import time
+import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -55,21 +56,35 @@ def offscreen_renderer(width: int, height: int):
 
     if _OFFSCREEN is None:
         _OFFSCREEN = pyrender.OffscreenRenderer(width, height)
-        _leave_glass_out_of_shadow_maps(_OFFSCREEN._renderer)
+        _hook_shadow_maps(_OFFSCREEN._renderer)
     else:
         _OFFSCREEN.viewport_width, _OFFSCREEN.viewport_height = width, height
     return _OFFSCREEN
 
 
-def _leave_glass_out_of_shadow_maps(renderer) -> None:
-    """Make a pyrender renderer hide the scene's `casts_no_shadow` meshes (window glass, see
-    `pyrender_scene.LIGHT_PASSING_MATERIALS`) while it draws a shadow map, so sunlight passes
-    the panes; pyrender has no per-mesh switch for it. The colour and segmentation passes still
-    draw them. Relies on pyrender 0.1.45's `Renderer._shadow_mapping_pass(scene, light_node,
-    flags)`, which skips meshes whose `is_visible` is False."""
+def _hook_shadow_maps(renderer) -> None:
+    """Teach a pyrender renderer two things about shadow maps it has no switch for: it hides the
+    scene's `casts_no_shadow` meshes (window glass, see `pyrender_scene.LIGHT_PASSING_MATERIALS`)
+    while it draws one, so sunlight passes the panes (the colour and segmentation passes still
+    draw them); and it draws no map again for a light in the scene's `shadow_maps_drawn` (see
+    `FrameRenderer.draw_shadow_maps`). It notes the scene it last rendered
+    (`s3dsg_last_scene`, a weak reference): rendering another scene drops this one's maps.
+
+    Relies on pyrender 0.1.45's `Renderer._update_context(scene, flags)`, which every render
+    call begins with and which deletes the shadow textures of lights not in `scene`, and
+    `Renderer._shadow_mapping_pass(scene, light_node, flags)`, which skips meshes whose
+    `is_visible` is False."""
+    update_context = renderer._update_context
     draw_shadow_map = renderer._shadow_mapping_pass
 
-    def without_glass(scene, light_node, flags):
+    def noting_the_scene(scene, flags):
+        renderer.s3dsg_last_scene = weakref.ref(scene)
+        return update_context(scene, flags)
+
+    def once_without_glass(scene, light_node, flags):
+        drawn = getattr(scene, "shadow_maps_drawn", None)
+        if drawn is not None and light_node in drawn:
+            return None
         hidden = [n.mesh for n in getattr(scene, "casts_no_shadow", ()) if n.mesh.is_visible]
         for mesh in hidden:
             mesh.is_visible = False
@@ -78,8 +93,11 @@ def _leave_glass_out_of_shadow_maps(renderer) -> None:
         finally:
             for mesh in hidden:
                 mesh.is_visible = True
+            if drawn is not None:
+                drawn.add(light_node)
 
-    renderer._shadow_mapping_pass = without_glass
+    renderer._update_context = noting_the_scene
+    renderer._shadow_mapping_pass = once_without_glass
 
 
 def box_corners(rs: RenderScene, entity_id: str, margin: float) -> np.ndarray:
@@ -157,8 +175,6 @@ class FrameRenderer:
         draw no pixel either way, so the frame is the same whatever was rendered before. On
         this thread on purpose: re-posing on a helper thread makes the two fight over the GIL,
         which pyrender's many small GL calls give up and take back, and costs more."""
-        from synth.people.face import face_parts
-
         start = time.perf_counter()
         self.renderer._platform.make_current()  # faces may be rewritten in the GL buffers in place
         for pid, speaker in self.speakers.items():
@@ -167,10 +183,37 @@ class FrameRenderer:
                 continue
             if camera_to_world is not None and not self.may_see(pid, camera_to_world):
                 continue
-            parts = node_frame_parts(self.scene, pid, face_parts(speaker.body, facial))
-            swap_entity_parts(self.scene, pid, parts)
-            self.shown[pid] = facial
+            self._show_face(pid, facial)
         self.face_seconds += time.perf_counter() - start
+
+    def _show_face(self, pid: str, facial: dict[str, float]) -> None:
+        from synth.people.face import face_parts
+
+        parts = node_frame_parts(self.scene, pid, face_parts(self.speakers[pid].body, facial))
+        swap_entity_parts(self.scene, pid, parts)
+        self.shown[pid] = facial
+
+    def draw_shadow_maps(self) -> None:
+        """Draw the sun's shadow maps from the still meshes (every speaker's still face), unless
+        they are drawn and no other scene was rendered since. Every colour pass reuses them, so
+        the sun's shadows cost one draw per scene, not per frame, and a frame's shadows do not
+        depend on the frames rendered before it. The price: a speaker's moving jaw keeps its
+        still face's shadow (a centimetre or two of it)."""
+        import pyrender
+
+        rs = self.scene
+        last = getattr(self.renderer._renderer, "s3dsg_last_scene", None)
+        if rs.scene.shadow_maps_drawn and last is not None and last() is rs.scene:
+            return
+        rs.scene.shadow_maps_drawn.clear()
+        self.renderer._platform.make_current()
+        shown = dict(self.shown)
+        moved = [pid for pid, s in self.speakers.items() if shown[pid] != s.still]
+        for pid in moved:
+            self._show_face(pid, self.speakers[pid].still)
+        self.renderer.render(rs.scene, pyrender.RenderFlags.SHADOWS_SPOT)  # the picture is dropped
+        for pid in moved:
+            self._show_face(pid, shown[pid])
 
     def may_see(self, entity_id: str, camera_to_world: np.ndarray, margin: float = FACE_MARGIN_M) -> bool:
         """False only when the entity's bounds (grown by `margin`) lie wholly outside the view."""
@@ -184,6 +227,8 @@ class FrameRenderer:
         rs = self.scene
         rs.scene.set_pose(rs.camera_node, convert_camera_axes(camera_to_world, "opencv", "opengl"))
         start = time.perf_counter()
+        if rs.sun_shadows:
+            self.draw_shadow_maps()
         # Shadows in the colour pass only: pyrender draws no shadow maps for the SEG pass, and
         # the masks and depth come from that one, so they are the same with and without.
         colour_flags = pyrender.RenderFlags.SHADOWS_SPOT if rs.sun_shadows else pyrender.RenderFlags.NONE
