@@ -174,7 +174,7 @@ def frame_costs(config, seed: int) -> None:
         poses = [(p.frame, p.matrix()) for p in trajectory.poses]
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            stats = render_frames(scene, trajectory.intrinsics, poses, Path(tmp), None, sensor)
+            stats = render_frames(scene, trajectory.intrinsics, poses, Path(tmp), sensor=sensor)
             wall = (time.perf_counter() - start) / len(poses) * 1000
         baseline = wall if baseline is None else baseline
         render_ms, sensor_ms = stats["render_s"] / len(poses) * 1000, sensor_s[0] / len(poses) * 1000
