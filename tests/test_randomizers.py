@@ -473,3 +473,28 @@ def test_shadow_maps_drawn_once_give_the_same_frames(composed):
     fresh = renderer(lit.lighting).render(poses[0]).rgb
     assert np.array_equal(first, again) and np.array_equal(first, after_other)
     assert np.array_equal(first, fresh)
+
+
+def test_beams_left_out_where_they_cannot_reach_change_no_pixel(composed):
+    """Each mesh gets only the beams whose cone meets it (they cost a shadow lookup per pixel):
+    some are left out, and the frames are the same bytes as with every beam on every mesh."""
+    from s3dsg.camera import CameraIntrinsics, look_at
+    from synth.randomizers.lighting import LightingRandomizer
+    from synth.render.ids import id_tables, semantic_lookup
+    from synth.render.renderer import FrameRenderer
+
+    k = CameraIntrinsics(width=96, height=72, fx=60.0, fy=60.0, cx=47.5, cy=35.5)
+    lit, _ = LightingRandomizer(sun_probability=1.0).scene(composed, np.random.default_rng(1))
+    lookup = semantic_lookup(id_tables(composed.record)[0])
+    renderer = FrameRenderer(lit.record, lit.geometry, lit.textures, k, lookup, lit.bodies, lit.lighting)
+    scene = renderer.scene.scene
+    reach, beams = scene.beams_reaching, len(scene._spot_light_nodes)
+    assert beams >= 2 and any(len(r) < beams for r in reach.values()) and any(reach.values())
+    for window in (o for o in composed.record.openings if o.kind == "window"):
+        centre, inward = np.asarray(window.center), np.asarray(window.normal)
+        pose = look_at(centre + inward * 4.0, centre - (0, 0, 1.0))
+        filtered = renderer.render(pose).rgb
+        scene.beams_reaching = {}
+        every_beam = renderer.render(pose).rgb
+        scene.beams_reaching = reach
+        assert np.array_equal(filtered, every_beam), window.id

@@ -26,6 +26,7 @@ AMBIENT = (0.12, 0.12, 0.12)
 LIGHT_BELOW_CEILING = 0.5  # m; closer, the ceiling above a light burns out
 LIGHT_INTENSITY_PER_M2 = 0.8  # candela per square metre of floor, shared by the room's lights
 LIGHT_COLOR = (1.0, 0.96, 0.9)  # warm white
+REACH_MARGIN_M = 0.1  # a mesh may move this far and still be lit by the beams it met (faces ~2 cm)
 LIGHT_PASSING_MATERIALS = frozenset({"glass"})  # casts no shadow: the sun shines in through window panes
 
 
@@ -57,8 +58,15 @@ def _ordered_scene_class():
 
         @property
         def light_nodes(self):
-            lights = self._point_light_nodes | self._spot_light_nodes | self._directional_light_nodes
+            lights = self._point_light_nodes | self.spot_light_nodes | self._directional_light_nodes
             return sorted(lights, key=_node_key)
+
+        @property
+        def spot_light_nodes(self):
+            # While the renderer binds a mesh node's lights (`lit_node`, see the renderer's
+            # `_hook_sun`), only the beams that can reach it: each costs a shadow lookup per pixel.
+            reach = self.beams_reaching.get(self.lit_node)
+            return self._spot_light_nodes if reach is None else self._spot_light_nodes & reach
 
         @property
         def bounds(self):
@@ -70,6 +78,8 @@ def _ordered_scene_class():
             super().__init__(*args, **kwargs)
             self.casts_no_shadow: set = set()  # mesh nodes left out of shadow maps (window glass)
             self.shadow_maps_drawn: set = set()  # light nodes whose shadow map is up to date
+            self.beams_reaching: dict = {}  # mesh node -> the spot light nodes whose cone it meets
+            self.lit_node = None
             self.fixed_bounds = np.zeros((2, 3))  # (lower, upper) corners of every mesh, world
 
     return _OrderedScene
@@ -384,7 +394,41 @@ def build_render_scene(
     add_lights(rs, record.rooms, lighting)
     scene.fixed_bounds = world_bounds(rs)
     rs.sun_shadows = lighting is not None and lighting.sun_shadows and bool(lighting.sun)
+    if rs.sun_shadows:
+        scene.beams_reaching = beams_reaching(rs)
     return rs
+
+
+def beams_reaching(rs: RenderScene, margin: float = REACH_MARGIN_M) -> dict[Any, frozenset]:
+    """Mesh node -> the spot lights whose cone meets its bounding sphere (grown by `margin`).
+
+    A beam adds exactly nothing outside its cone, so leaving it out of a node's lights changes
+    no pixel (the others keep their order); with shadows, each beam a pixel sees costs a 3x3
+    shadow-map lookup, the colour pass's dearest part on llvmpipe. Only for shadowed suns:
+    without shadows pyrender gives each node at most 4 beams (the nearest), and filtering
+    would change which."""
+    beams = []
+    for node in sorted(rs.scene._spot_light_nodes, key=_node_key):
+        pose = rs.scene.get_pose(node)
+        beams.append((node, pose[:3, 3], -pose[:3, 2], node.light.outerConeAngle))
+    reach = {}
+    for eid, nodes in rs.nodes.items():
+        for node, part in zip(nodes, rs.parts[eid], strict=True):
+            world = apply_transform(rs.node_poses[eid], part.vertices)
+            centre = (world.min(0) + world.max(0)) / 2
+            radius = float(np.sqrt(((world - centre) ** 2).sum(1).max())) + margin
+            reach[node] = frozenset(n for n, *cone in beams if _meets(centre, radius, *cone))
+    return reach
+
+
+def _meets(centre: np.ndarray, radius: float, apex: np.ndarray, axis: np.ndarray, half_angle: float) -> bool:
+    """Whether a sphere meets an endless cone (apex, unit axis, half-angle in radians)."""
+    v = centre - apex
+    distance = float(np.sqrt((v**2).sum()))
+    if distance <= radius:
+        return True
+    off_axis = np.arccos(np.clip(float((v * axis).sum()) / distance, -1.0, 1.0))
+    return bool(off_axis - np.arcsin(radius / distance) <= half_angle)
 
 
 def world_bounds(rs: RenderScene) -> np.ndarray:

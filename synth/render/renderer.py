@@ -56,26 +56,39 @@ def offscreen_renderer(width: int, height: int):
 
     if _OFFSCREEN is None:
         _OFFSCREEN = pyrender.OffscreenRenderer(width, height)
-        _hook_shadow_maps(_OFFSCREEN._renderer)
+        _hook_sun(_OFFSCREEN._renderer)
     else:
         _OFFSCREEN.viewport_width, _OFFSCREEN.viewport_height = width, height
     return _OFFSCREEN
 
 
-def _hook_shadow_maps(renderer) -> None:
-    """Teach a pyrender renderer two things about shadow maps it has no switch for: it hides the
+def _hook_sun(renderer) -> None:
+    """Teach a pyrender renderer three things about the sun it has no switch for: it hides the
     scene's `casts_no_shadow` meshes (window glass, see `pyrender_scene.LIGHT_PASSING_MATERIALS`)
     while it draws one, so sunlight passes the panes (the colour and segmentation passes still
     draw them); and it draws no map again for a light in the scene's `shadow_maps_drawn` (see
-    `FrameRenderer.draw_shadow_maps`). It notes the scene it last rendered
+    `FrameRenderer.draw_shadow_maps`); and while it binds a mesh node's lights it names the node
+    to the scene (`lit_node`), which then lists only the beams that reach it
+    (`pyrender_scene.beams_reaching`). It notes the scene it last rendered
     (`s3dsg_last_scene`, a weak reference): rendering another scene drops this one's maps.
 
     Relies on pyrender 0.1.45's `Renderer._update_context(scene, flags)`, which every render
     call begins with and which deletes the shadow textures of lights not in `scene`, and
     `Renderer._shadow_mapping_pass(scene, light_node, flags)`, which skips meshes whose
-    `is_visible` is False."""
+    `is_visible` is False, and `Renderer._bind_lighting(scene, program, node, flags)`, which
+    reads the scene's `light_nodes` and `spot_light_nodes`."""
     update_context = renderer._update_context
     draw_shadow_map = renderer._shadow_mapping_pass
+    bind_lighting = renderer._bind_lighting
+
+    def naming_the_node(scene, program, node, flags):
+        if not hasattr(scene, "lit_node"):
+            return bind_lighting(scene, program, node, flags)
+        scene.lit_node = node
+        try:
+            return bind_lighting(scene, program, node, flags)
+        finally:
+            scene.lit_node = None
 
     def noting_the_scene(scene, flags):
         renderer.s3dsg_last_scene = weakref.ref(scene)
@@ -98,6 +111,7 @@ def _hook_shadow_maps(renderer) -> None:
 
     renderer._update_context = noting_the_scene
     renderer._shadow_mapping_pass = once_without_glass
+    renderer._bind_lighting = naming_the_node
 
 
 def box_corners(rs: RenderScene, entity_id: str, margin: float) -> np.ndarray:
