@@ -65,11 +65,11 @@ def offscreen_renderer(width: int, height: int):
 def _hook_sun(renderer) -> None:
     """Teach a pyrender renderer three things about the sun it has no switch for: it hides the
     scene's `casts_no_shadow` meshes (window glass, see `pyrender_scene.LIGHT_PASSING_MATERIALS`)
-    while it draws one, so sunlight passes the panes (the colour and segmentation passes still
-    draw them); and it draws no map again for a light in the scene's `shadow_maps_drawn` (see
-    `FrameRenderer.draw_shadow_maps`); and while it binds a mesh node's lights it names the node
-    to the scene (`lit_node`), which then lists only the beams that reach it
-    (`pyrender_scene.beams_reaching`). It notes the scene it last rendered
+    while it draws a shadow map, so sunlight passes the panes (the colour and segmentation
+    passes still draw them); it draws no map again for a light in the scene's
+    `shadow_maps_drawn` (see `FrameRenderer.draw_shadow_maps`); and while it binds a mesh
+    node's lights it names the node to the scene (`lit_node`), which then lists only the beams
+    that reach it (`pyrender_scene.beams_reaching`). It notes the scene it last rendered
     (`s3dsg_last_scene`, a weak reference): rendering another scene drops this one's maps.
 
     Relies on pyrender 0.1.45's `Renderer._update_context(scene, flags)`, which every render
