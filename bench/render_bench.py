@@ -11,8 +11,9 @@
    every labeler off (today's frame loop), every one but normals, and all (synth/labelers/), the
    scene composed once; per labeler its compute on the render thread (`label_<name>_s`);
 5. with `--randomizer-costs`: the frame stage (render, sensor stage, encode, write) of one composed
-   scene without randomizers, with each randomizer alone (its default parameters) and with all,
-   per frame, and the sensor stage's own time per frame (it runs on the writer threads);
+   scene without randomizers, with each randomizer alone (its default parameters), with a sun
+   always drawn (shadowed, the default, and unshadowed) and with all, per frame, and the sensor
+   stage's own time per frame (it runs on the writer threads);
 6. with `--sensor-costs DATASET`: only the per-frame randomizers (camera exposure, rgb_noise,
    depth_noise, all three) on a rendered dataset's frames and poses, on this thread: wall and
    this thread's CPU time per frame (the CPU time is what a loaded machine inflates least).
@@ -159,6 +160,9 @@ def frame_costs(config, seed: int) -> None:
     variants = (
         [("none", [])]
         + [(k, [{"kind": k}]) for k in RANDOMIZERS]
+        # The default lighting draws a sun on half the scenes: these two always have one.
+        + [("sun", [{"kind": "lighting", "sun_probability": 1.0}])]
+        + [("sun_no_shadow", [{"kind": "lighting", "sun_probability": 1.0, "sun_shadows": False}])]
         + [("all", [{"kind": k} for k in RANDOMIZERS])]
     )
     baseline = None
@@ -175,7 +179,7 @@ def frame_costs(config, seed: int) -> None:
         poses = [(p.frame, p.matrix()) for p in trajectory.poses]
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            stats = render_frames(scene, trajectory.intrinsics, poses, Path(tmp), None, sensor)
+            stats = render_frames(scene, trajectory.intrinsics, poses, Path(tmp), sensor=sensor)
             wall = (time.perf_counter() - start) / len(poses) * 1000
         baseline = wall if baseline is None else baseline
         render_ms, sensor_ms = stats["render_s"] / len(poses) * 1000, sensor_s[0] / len(poses) * 1000

@@ -26,6 +26,8 @@ AMBIENT = (0.12, 0.12, 0.12)
 LIGHT_BELOW_CEILING = 0.5  # m; closer, the ceiling above a light burns out
 LIGHT_INTENSITY_PER_M2 = 0.8  # candela per square metre of floor, shared by the room's lights
 LIGHT_COLOR = (1.0, 0.96, 0.9)  # warm white
+REACH_MARGIN_M = 0.1  # a mesh may move this far and still be lit by the beams it met (faces ~2 cm)
+LIGHT_PASSING_MATERIALS = frozenset({"glass"})  # casts no shadow: the sun shines in through window panes
 
 
 @dataclass
@@ -41,6 +43,7 @@ class RenderScene:
     seg_colors: dict[Any, tuple[int, int, int]] = field(default_factory=dict)
     materials: dict[str, Any] = field(default_factory=dict)  # material name -> pyrender material
     textures: Mapping[str, np.ndarray] = field(default_factory=dict)
+    sun_shadows: bool = False  # the colour pass draws the spot lights' (the sun's) shadows
 
 
 def _ordered_scene_class():
@@ -55,8 +58,29 @@ def _ordered_scene_class():
 
         @property
         def light_nodes(self):
-            lights = self._point_light_nodes | self._spot_light_nodes | self._directional_light_nodes
+            lights = self._point_light_nodes | self.spot_light_nodes | self._directional_light_nodes
             return sorted(lights, key=_node_key)
+
+        @property
+        def spot_light_nodes(self):
+            # While the renderer binds a mesh node's lights (`lit_node`, see the renderer's
+            # `_hook_sun`), only the beams that can reach it: each costs a shadow lookup per pixel.
+            reach = self.beams_reaching.get(self.lit_node)
+            return self._spot_light_nodes if reach is None else self._spot_light_nodes & reach
+
+        @property
+        def bounds(self):
+            # Fixed when the scene is built: pyrender's own (numpy 2 breaks it: `np.infty`) would
+            # follow the faces as they move, and it sizes the shadow maps' depth range.
+            return self.fixed_bounds
+
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            self.casts_no_shadow: set = set()  # mesh nodes left out of shadow maps (window glass)
+            self.shadow_maps_drawn: set = set()  # light nodes whose shadow map is up to date
+            self.beams_reaching: dict = {}  # mesh node -> the spot light nodes whose cone it meets
+            self.lit_node = None
+            self.fixed_bounds = np.zeros((2, 3))  # (lower, upper) corners of every mesh, world
 
     return _OrderedScene
 
@@ -190,6 +214,8 @@ def add_part(rs: RenderScene, entity_id: str, index: int, part: MeshData):
     node = pyrender.Node(name=name, mesh=pyrender_mesh(rs, part, name), matrix=rs.node_poses[entity_id])
     rs.scene.add_node(node)
     rs.seg_colors[node] = instance_color(rs.instance_ids[entity_id])
+    if part.material.name in LIGHT_PASSING_MATERIALS:
+        rs.scene.casts_no_shadow.add(node)
     return node
 
 
@@ -209,6 +235,7 @@ def swap_entity_parts(rs: RenderScene, entity_id: str, new_parts: list[MeshData]
         if not rewrite_vertices(node.mesh.primitives[0], new):
             rs.scene.remove_node(node)
             del rs.seg_colors[node]
+            rs.scene.casts_no_shadow.discard(node)
             rs.nodes[entity_id][index] = add_part(rs, entity_id, index, new)
         rs.parts[entity_id][index] = new
         changed += 1
@@ -293,7 +320,7 @@ def add_lights(rs: RenderScene, rooms: list[Room], lighting=None) -> int:
         light = pyrender.SpotLight(
             color=beam.color,
             intensity=beam.intensity,
-            innerConeAngle=0.0,
+            innerConeAngle=np.radians(beam.inner_cone_deg),
             outerConeAngle=np.radians(beam.cone_deg),
         )
         rs.scene.add_node(pyrender.Node(name=f"light_{n:03d}", light=light, matrix=_aim(beam)))
@@ -353,7 +380,51 @@ def build_render_scene(
         rs.parts[eid] = to_node_frame(parts, local_to_node)
         rs.nodes[eid] = [add_part(rs, eid, i, p) for i, p in enumerate(rs.parts[eid])]
     add_lights(rs, record.rooms, lighting)
+    scene.fixed_bounds = world_bounds(rs)
+    rs.sun_shadows = lighting is not None and lighting.sun_shadows and bool(lighting.sun)
+    if rs.sun_shadows:
+        scene.beams_reaching = beams_reaching(rs)
     return rs
+
+
+def beams_reaching(rs: RenderScene, margin: float = REACH_MARGIN_M) -> dict[Any, frozenset]:
+    """Mesh node -> the spot lights whose cone meets its bounding sphere (grown by `margin`).
+
+    A beam adds exactly nothing outside its cone, so leaving it out of a node's lights changes
+    no pixel (the others keep their order); with shadows, each beam a pixel sees costs a 3x3
+    shadow-map lookup, the colour pass's dearest part on llvmpipe. Only for shadowed suns:
+    without shadows pyrender gives each node at most 4 beams (the nearest), and filtering
+    would change which."""
+    beams = []
+    for node in sorted(rs.scene._spot_light_nodes, key=_node_key):
+        pose = rs.scene.get_pose(node)
+        beams.append((node, pose[:3, 3], -pose[:3, 2], node.light.outerConeAngle))
+    reach = {}
+    for eid, nodes in rs.nodes.items():
+        for node, part in zip(nodes, rs.parts[eid], strict=True):
+            world = apply_transform(rs.node_poses[eid], part.vertices)
+            centre = (world.min(0) + world.max(0)) / 2
+            radius = float(np.sqrt(((world - centre) ** 2).sum(1).max())) + margin
+            reach[node] = frozenset(n for n, *cone in beams if _meets(centre, radius, *cone))
+    return reach
+
+
+def _meets(centre: np.ndarray, radius: float, apex: np.ndarray, axis: np.ndarray, half_angle: float) -> bool:
+    """Whether a sphere meets an endless cone (apex, unit axis, half-angle in radians)."""
+    v = centre - apex
+    distance = float(np.sqrt((v**2).sum()))
+    if distance <= radius:
+        return True
+    off_axis = np.arccos(np.clip(float((v * axis).sum()) / distance, -1.0, 1.0))
+    return bool(off_axis - np.arcsin(radius / distance) <= half_angle)
+
+
+def world_bounds(rs: RenderScene) -> np.ndarray:
+    """(2, 3) lower and upper world corners of every mesh shown (zeros for an empty scene)."""
+    points = [apply_transform(rs.node_poses[eid], p.vertices) for eid, ps in rs.parts.items() for p in ps]
+    if not points:
+        return np.zeros((2, 3))
+    return np.array([np.min([q.min(0) for q in points], 0), np.max([q.max(0) for q in points], 0)])
 
 
 def triangle_count(rs: RenderScene) -> int:
