@@ -9,7 +9,8 @@
 3. memory: the job at 160x120 over `--memory-frames` frames, RSS after frame 100 and at the end;
 4. labelers (`--labeler-frames N`, 0 skips): the job's frame stage over N frames at 640x480 with
    every labeler off (today's frame loop), every one but normals, and all (synth/labelers/), the
-   scene composed once; per labeler its compute on the render thread (`label_<name>_s`);
+   scene composed once; per labeler its compute on the render thread (`label_<name>_s`); with
+   `--repeats R`, R alternating rounds of bare calls and the three runs, medians reported;
 5. with `--randomizer-costs`: the frame stage (render, sensor stage, encode, write) of one composed
    scene without randomizers, with each randomizer alone (its default parameters), with a sun
    always drawn (shadowed, the default, and unshadowed) and with all, per frame, and the sensor
@@ -110,43 +111,56 @@ def memory_run(config, seed: int, workers: int) -> dict[int, float]:
     return marks
 
 
-def labeler_costs(config, seed: int) -> None:
-    """Frame stage per frame with the labelers off, all but normals, and all; one composed scene."""
+def labeler_costs(config, seed: int, repeats: int = 1) -> None:
+    """Frame stage per frame with the labelers off, all but normals, and all, against the bare
+    render calls; one composed scene. With `repeats` > 1 the four runs alternate that many
+    rounds and each figure is the median over the rounds, each run's ratio taken to the bare
+    calls of its own round (this machine's speed drifts by 20-50% over minutes)."""
+    import statistics
+
     import synth.generation.generate as gen
     from synth.home.compose import compose
     from synth.labelers import LABELERS
 
     scene = compose(config, seed)
-    bare_s, n, _ = bare_render(config, seed, scene)
-    print(f"  bare render calls: {bare_s / n * 1000:.0f} ms/frame (the ratios below are to these)")
-    original = gen.scene_for
-    gen.scene_for = lambda *args: scene
+    n = config.camera.frames
     runs = {
         "off": dict.fromkeys(LABELERS, False),
         "all but normals": {name: name != "normals" for name in LABELERS},
         "all": dict.fromkeys(LABELERS, True),
     }
-    base = None
+    bare: list[float] = []
+    stats: dict[str, list[dict[str, float]]] = {name: [] for name in runs}
+    original = gen.scene_for
+    gen.scene_for = lambda *args: scene
     try:
-        for name, switches in runs.items():
-            cfg = config.model_copy(update={"labelers": config.labelers.model_copy(update=switches)})
-            with tempfile.TemporaryDirectory() as tmp:
-                t = gen.generate(cfg, seed, Path(tmp), formats=[], progress=False).timings
-            n = config.camera.frames
-            per_frame = t["frames_s"] / n * 1000
-            base = per_frame if base is None else base
-            extra = "".join(
-                f", {k[6:-2]} {v / n * 1000:.0f} ms" for k, v in sorted(t.items()) if k.startswith("label_")
-            )
-            print(
-                f"  labelers {name}: frame stage {per_frame:.0f} ms/frame ({per_frame / base - 1:+.0%}; "
-                f"{t['frames_s'] / bare_s:.2f}x the bare calls); "
-                f"faces {t.get('faces_s', 0.0) / n * 1000:.0f} ms, "
-                f"render calls {t['render_s'] / n * 1000:.0f} ms, "
-                f"encode+write {t['encode_write_s'] / n * 1000:.0f} ms{extra}"
-            )
+        for _ in range(repeats):
+            bare.append(bare_render(config, seed, scene)[0])
+            for name, switches in runs.items():
+                cfg = config.model_copy(update={"labelers": config.labelers.model_copy(update=switches)})
+                with tempfile.TemporaryDirectory() as tmp:
+                    t = gen.generate(cfg, seed, Path(tmp), formats=[], progress=False).timings
+                stats[name].append({**t, "ratio": t["frames_s"] / bare[-1]})
     finally:
         gen.scene_for = original
+
+    def ms(name: str, key: str) -> float:
+        return statistics.median(t.get(key, 0.0) for t in stats[name]) / n * 1000
+
+    print(f"  bare render calls: {statistics.median(bare) / n * 1000:.0f} ms/frame "
+          f"(rounds: {', '.join(f'{b / n * 1000:.0f}' for b in bare)})")  # fmt: skip
+    for name in runs:
+        ratios = [t["ratio"] for t in stats[name]]
+        extra = "".join(
+            f", {k[6:-2]} {ms(name, k):.0f} ms" for k in sorted(stats[name][0]) if k.startswith("label_")
+        )
+        print(
+            f"  labelers {name}: frame stage {ms(name, 'frames_s'):.0f} ms/frame, "
+            f"{statistics.median(ratios):.2f}x the bare calls "
+            f"(rounds: {', '.join(f'{r:.2f}' for r in ratios)}); "
+            f"faces {ms(name, 'faces_s'):.0f} ms, render calls {ms(name, 'render_s'):.0f} ms, "
+            f"encode+write {ms(name, 'encode_write_s'):.0f} ms{extra}"
+        )
 
 
 def frame_costs(config, seed: int) -> None:
@@ -246,6 +260,7 @@ def _timed(apply, total: list[float]):
 @click.option("--workers", default=1, show_default=True, type=int)
 @click.option("--labeler-frames", default=0, show_default=True, type=int, help="0 skips the labeler runs")
 @click.option("--labelers-only", is_flag=True, help="only the labeler runs")
+@click.option("--repeats", default=1, show_default=True, type=int, help="rounds of the labeler runs")
 @click.option(
     "--randomizer-costs", is_flag=True, help="only the frame stage with and without each randomizer"
 )
@@ -262,6 +277,7 @@ def main(
     workers: int,
     labeler_frames: int,
     labelers_only: bool,
+    repeats: int,
     randomizer_costs: bool,
     sensor_costs: Path | None,
 ) -> None:
@@ -276,7 +292,7 @@ def main(
     if labeler_frames:
         print(f"machine: {machine()}")
         print(f"labelers: {preset} seed {seed}, {labeler_frames} frames at 640x480")
-        labeler_costs(sized(base, 640, 480, labeler_frames), seed)
+        labeler_costs(sized(base, 640, 480, labeler_frames), seed, repeats)
         if labelers_only:
             return
     config = sized(base, 640, 480, frames)

@@ -221,3 +221,36 @@ def forward(
             bone_poses=out["bone_poses"][0].numpy().copy(),
             rest_bone_poses=out["rest_bone_poses"][0].numpy().copy(),
         )
+
+
+def forward_vertices(
+    phenotype: Mapping[str, float],
+    pose: Mapping[str, np.ndarray] | None,
+    facial_rows: list[Mapping[str, float]],
+    idle_build: bool,
+) -> np.ndarray:
+    """(B, V, 3) model-frame vertices of one posed body under B sets of facial actions, in one
+    batched pass of the named build (~4x faster than B calls of `forward`; each row may differ
+    from `forward`'s in the last bits)."""
+    import torch
+
+    actions = ALL_FACIAL_ACTIONS if idle_build else FACIAL_ACTIONS
+    for row in facial_rows:
+        if set(row) - set(actions):
+            raise ValueError(f"facial actions must be among {actions}, got {sorted(row)}")
+    batch = len(facial_rows)
+    pheno = check_phenotype(phenotype)
+    with torch.no_grad(), _one_thread():
+        out = get_model(idle_build)(
+            pose_parameters={
+                b: torch.from_numpy(_as_homogeneous(m))[None].repeat(batch, 1, 1)
+                for b, m in sorted((pose or {}).items())
+            }
+            or None,
+            phenotype_kwargs={k: torch.full((batch,), v, dtype=torch.float64) for k, v in pheno.items()},
+            facial_actions={
+                a: torch.tensor([float(row.get(a, 0.0)) for row in facial_rows], dtype=torch.float64)
+                for a in actions
+            },
+        )
+        return out["vertices"].numpy().copy()

@@ -45,9 +45,12 @@ def face_basis(phenotype, rotations, root_transform: np.ndarray, idle_build: boo
     still = bm.forward(phenotype, rotations, {}, idle_build=idle_build).vertices
     linear = np.eye(4)
     linear[:3, :3] = np.asarray(root_transform, dtype=np.float64)[:3, :3]
+    # The still face from `forward` itself (a face with no action is the placed body, bit for bit);
+    # the offsets from one batched pass, each against that pass's own still row.
+    batch = bm.forward_vertices(phenotype, rotations, [{}] + [{a: 1.0} for a in actions], idle_build)
     moves = {}
-    for action in actions:
-        offset = bm.forward(phenotype, rotations, {action: 1.0}, idle_build=idle_build).vertices - still
+    for action, posed in zip(actions, batch[1:], strict=True):
+        offset = posed - batch[0]
         rows = np.flatnonzero(np.abs(offset).max(axis=1) > MOVED_M)
         moves[action] = (rows, transform_points(linear, offset[rows]))
     return FaceBasis(transform_points(root_transform, still), moves)
