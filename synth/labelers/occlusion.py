@@ -86,10 +86,11 @@ class OcclusionLabeler:
         import pyrender
 
         from synth.render.pyrender_scene import decode_instance, instance_color
+        from synth.render.renderer import COLOUR_ONLY
 
         rs = self.renderer.scene
         colors = {node: instance_color(i + 1) for i, eid in enumerate(entity_ids) for node in rs.nodes[eid]}
-        seg, _ = self.renderer.renderer.render(rs.scene, pyrender.RenderFlags.SEG, colors)
+        seg, _ = self.renderer.renderer.render(rs.scene, pyrender.RenderFlags.SEG | COLOUR_ONLY, colors)
         self.passes += 1
         drawn = decode_instance(seg)
         return {eid: drawn == i + 1 for i, eid in enumerate(entity_ids)}

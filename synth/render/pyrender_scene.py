@@ -44,6 +44,23 @@ class RenderScene:
     materials: dict[str, Any] = field(default_factory=dict)  # material name -> pyrender material
     textures: Mapping[str, np.ndarray] = field(default_factory=dict)
     sun_shadows: bool = False  # the colour pass draws the spot lights' (the sun's) shadows
+    # entity id -> (the parts they were taken from, lower, upper): node-frame bounds, kept while
+    # the same part objects are shown (a face swap puts new ones in `parts`)
+    bounds: dict[str, tuple[list[MeshData], np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+    def part_bounds(self, entity_id: str) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper node-frame corners of the entity's shown meshes."""
+        parts = self.parts[entity_id]
+        kept = self.bounds.get(entity_id)
+        if (
+            kept is None
+            or len(kept[0]) != len(parts)
+            or any(a is not b for a, b in zip(kept[0], parts, strict=True))
+        ):
+            lower = np.min([p.vertices.min(0) for p in parts], axis=0)
+            upper = np.max([p.vertices.max(0) for p in parts], axis=0)
+            kept = self.bounds[entity_id] = (list(parts), lower, upper)
+        return kept[1], kept[2]
 
 
 def _ordered_scene_class():

@@ -57,9 +57,53 @@ def offscreen_renderer(width: int, height: int):
     if _OFFSCREEN is None:
         _OFFSCREEN = pyrender.OffscreenRenderer(width, height)
         _hook_sun(_OFFSCREEN._renderer)
+        _hook_colour_only(_OFFSCREEN._renderer)
     else:
         _OFFSCREEN.viewport_width, _OFFSCREEN.viewport_height = width, height
     return _OFFSCREEN
+
+
+COLOUR_ONLY = 1 << 24  # a render flag of ours (pyrender's own end at SEG = 8192): no depth read back
+
+
+def _hook_colour_only(renderer) -> None:
+    """Let a render call skip the depth buffer: with `COLOUR_ONLY` in its flags, pyrender's
+    read-back returns (colour, None) without reading and linearising depth (~8 ms a pass at
+    640x480 on llvmpipe), for the passes whose depth nobody reads (the colour pass, occlusion's
+    silhouettes). The colour bytes are pyrender's own: the same blit, read and flip.
+
+    Relies on pyrender 0.1.45's `Renderer._read_main_framebuffer(scene, flags)`, which every
+    offscreen render call ends with, its framebuffers `_main_fb_ms` / `_main_fb` and
+    `_main_fb_dims`."""
+    read_back = renderer._read_main_framebuffer
+
+    def colour_only(scene, flags):
+        from pyrender import RenderFlags
+
+        if not flags & COLOUR_ONLY or flags & (RenderFlags.RGBA | RenderFlags.DEPTH_ONLY):
+            return read_back(scene, flags)
+        from OpenGL.GL import (
+            GL_COLOR_BUFFER_BIT,
+            GL_DRAW_FRAMEBUFFER,
+            GL_LINEAR,
+            GL_READ_FRAMEBUFFER,
+            GL_RGB,
+            GL_UNSIGNED_BYTE,
+            glBindFramebuffer,
+            glBlitFramebuffer,
+            glReadPixels,
+        )
+
+        width, height = renderer._main_fb_dims
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb_ms)
+        glBindFramebuffer(GL_DRAW_FRAMEBUFFER, renderer._main_fb)
+        glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL_COLOR_BUFFER_BIT, GL_LINEAR)
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb)
+        buffer = glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE)
+        colour = np.flip(np.frombuffer(buffer, dtype=np.uint8).reshape((height, width, 3)), axis=0)
+        return colour, None
+
+    renderer._read_main_framebuffer = colour_only
 
 
 def _hook_sun(renderer) -> None:
@@ -116,9 +160,8 @@ def _hook_sun(renderer) -> None:
 
 def box_corners(rs: RenderScene, entity_id: str, margin: float) -> np.ndarray:
     """(8, 3) world corners of the bounds of an entity's shown meshes, grown by `margin`."""
-    parts = rs.parts[entity_id]
-    lower = np.min([p.vertices.min(0) for p in parts], axis=0) - margin
-    upper = np.max([p.vertices.max(0) for p in parts], axis=0) + margin
+    lower, upper = rs.part_bounds(entity_id)
+    lower, upper = lower - margin, upper + margin
     local = np.array(
         [[x, y, z] for x in (lower[0], upper[0]) for y in (lower[1], upper[1]) for z in (lower[2], upper[2])]
     )
@@ -225,7 +268,8 @@ class FrameRenderer:
         moved = [pid for pid, s in self.speakers.items() if shown[pid] != s.still]
         for pid in moved:
             self._show_face(pid, self.speakers[pid].still)
-        self.renderer.render(rs.scene, pyrender.RenderFlags.SHADOWS_SPOT)  # the picture is dropped
+        # the picture is dropped
+        self.renderer.render(rs.scene, pyrender.RenderFlags.SHADOWS_SPOT | COLOUR_ONLY)
         for pid in moved:
             self._show_face(pid, shown[pid])
 
@@ -246,7 +290,7 @@ class FrameRenderer:
         # Shadows in the colour pass only: pyrender draws no shadow maps for the SEG pass, and
         # the masks and depth come from that one, so they are the same with and without.
         colour_flags = pyrender.RenderFlags.SHADOWS_SPOT if rs.sun_shadows else pyrender.RenderFlags.NONE
-        rgb, _ = self.renderer.render(rs.scene, colour_flags)
+        rgb, _ = self.renderer.render(rs.scene, colour_flags | COLOUR_ONLY)
         # Depth from the segmentation pass: drawn without multisampling, it is sampled at pixel
         # centres like the masks, while the colour pass's depth is one off-centre MSAA sample.
         seg, depth = self.renderer.render(rs.scene, pyrender.RenderFlags.SEG, rs.seg_colors)
