@@ -45,6 +45,23 @@ def _ordered_int(pair: tuple[int, int]) -> tuple[int, int]:
 
 FloatRange = Annotated[tuple[float, float], AfterValidator(_ordered)]
 IntRange = Annotated[tuple[int, int], AfterValidator(_ordered_int)]
+
+
+def within(name: str, lo: float, hi: float, unit: str = "", open_ends: bool = False) -> AfterValidator:
+    """A range parameter's bounds check: both ends in [lo, hi] (in (lo, hi) with `open_ends`);
+    use as `Annotated[FloatRange, within(...)]`."""
+    interval = f"({lo:g}, {hi:g})" if open_ends else f"[{lo:g}, {hi:g}]"
+    message = f"{name} must lie within {interval}" + (f" {unit}" if unit else "")
+
+    def check(pair: tuple[float, float]) -> tuple[float, float]:
+        outside = (pair[0] <= lo or pair[1] >= hi) if open_ends else (pair[0] < lo or pair[1] > hi)
+        if outside:
+            raise ValueError(message)
+        return pair
+
+    return AfterValidator(check)
+
+
 RGB = tuple[float, float, float]
 
 

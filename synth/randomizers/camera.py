@@ -9,12 +9,12 @@ drawn once per scene) scales every frame's light before any sensor noise.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field
 
-from synth.randomizers.base import FloatRange, FrameContext, Randomizer, uniform
+from synth.randomizers.base import FloatRange, FrameContext, Randomizer, uniform, within
 from synth.randomizers.photometry import to_linear, to_srgb
 
 
@@ -22,33 +22,18 @@ class CameraRandomizer(Randomizer):
     """Horizontal FOV, robot camera height and exposure, per scene."""
 
     kind: Literal["camera"] = "camera"
-    hfov_deg: FloatRange = Field(default=(60.0, 90.0), description="horizontal field of view")
-    robot_height_m: FloatRange = Field(default=(0.9, 1.5), description="camera height above the floor")
-    exposure_ev: FloatRange = Field(default=(-0.7, 0.7), description="exposure in stops (0: as rendered)")
+    hfov_deg: Annotated[FloatRange, within("hfov_deg", 10.0, 150.0, "degrees", open_ends=True)] = Field(
+        default=(60.0, 90.0), description="horizontal field of view"
+    )
+    robot_height_m: Annotated[FloatRange, within("robot_height_m", 0.3, 2.0, "m")] = Field(
+        default=(0.9, 1.5), description="camera height above the floor"
+    )
+    exposure_ev: Annotated[FloatRange, within("exposure_ev", -4.0, 4.0, "stops")] = Field(
+        default=(-0.7, 0.7), description="exposure in stops (0: as rendered)"
+    )
 
     frame_order = 0
     photometric = False
-
-    @field_validator("hfov_deg")
-    @classmethod
-    def _fov(cls, v: tuple[float, float]) -> tuple[float, float]:
-        if v[0] <= 10.0 or v[1] >= 150.0:
-            raise ValueError("hfov_deg must lie within (10, 150) degrees")
-        return v
-
-    @field_validator("robot_height_m")
-    @classmethod
-    def _height(cls, v: tuple[float, float]) -> tuple[float, float]:
-        if v[0] < 0.3 or v[1] > 2.0:
-            raise ValueError("robot_height_m must lie within [0.3, 2.0] m")
-        return v
-
-    @field_validator("exposure_ev")
-    @classmethod
-    def _ev(cls, v: tuple[float, float]) -> tuple[float, float]:
-        if v[0] < -4.0 or v[1] > 4.0:
-            raise ValueError("exposure_ev must lie within [-4, 4] stops")
-        return v
 
     def camera(self, camera, rng: np.random.Generator):
         drawn: dict[str, Any] = {

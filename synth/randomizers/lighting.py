@@ -10,13 +10,13 @@ depth and clouds are the same with and without it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field, field_validator
 
 from s3dsg.scene import Opening
-from synth.randomizers.base import RGB, FloatRange, IntRange, Randomizer, uniform
+from synth.randomizers.base import RGB, FloatRange, IntRange, Randomizer, uniform, within
 
 SUN_INSIDE_M = 0.1  # the unshadowed sun's spot light hangs this far inside the glass
 SUN_CONE_DEG = 35.0  # half-angle of the unshadowed beam
@@ -67,11 +67,17 @@ class LightingRandomizer(Randomizer):
 
     kind: Literal["lighting"] = "lighting"
     intensity: FloatRange = Field(default=(0.6, 1.4), description="times the default intensity")
-    temperature_k: FloatRange = Field(default=(2700.0, 6500.0), description="the lamps' colour temperature")
-    lights_per_room: IntRange = Field(default=(2, 4), description="lights under each ceiling")
+    temperature_k: Annotated[FloatRange, within("temperature_k", 1000.0, 40000.0, "K")] = Field(
+        default=(2700.0, 6500.0), description="the lamps' colour temperature"
+    )
+    lights_per_room: Annotated[IntRange, within("lights_per_room", 1, 4)] = Field(
+        default=(2, 4), description="lights under each ceiling"
+    )
     sun_probability: float = Field(default=0.5, ge=0.0, le=1.0, description="share of scenes with a sun")
     sun_intensity: FloatRange = Field(default=(20.0, 60.0), description="candela per window's beam")
-    sun_elevation_deg: FloatRange = Field(default=(15.0, 50.0), description="the sun above the horizon")
+    sun_elevation_deg: Annotated[FloatRange, within("sun_elevation_deg", 0.0, 89.0, "degrees")] = Field(
+        default=(15.0, 50.0), description="the sun above the horizon"
+    )
     sun_shadows: bool = Field(
         default=True,
         description="the sun casts shadows: it shines from outside through the window, so walls block "
@@ -83,27 +89,6 @@ class LightingRandomizer(Randomizer):
     def _positive(cls, v: tuple[float, float]) -> tuple[float, float]:
         if v[0] < 0:
             raise ValueError("intensities must not be negative")
-        return v
-
-    @field_validator("temperature_k")
-    @classmethod
-    def _kelvin(cls, v: tuple[float, float]) -> tuple[float, float]:
-        if v[0] < 1000.0 or v[1] > 40000.0:
-            raise ValueError("temperature_k must lie within [1000, 40000] K")
-        return v
-
-    @field_validator("lights_per_room")
-    @classmethod
-    def _count(cls, v: tuple[int, int]) -> tuple[int, int]:
-        if v[0] < 1 or v[1] > 4:
-            raise ValueError("lights_per_room must lie within [1, 4]")
-        return v
-
-    @field_validator("sun_elevation_deg")
-    @classmethod
-    def _elevation(cls, v: tuple[float, float]) -> tuple[float, float]:
-        if v[0] < 0.0 or v[1] > 89.0:
-            raise ValueError("sun_elevation_deg must lie within [0, 89] degrees")
         return v
 
     def scene(self, scene, rng: np.random.Generator):
