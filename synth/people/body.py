@@ -179,6 +179,34 @@ def _as_homogeneous(rotation: np.ndarray) -> np.ndarray:
     return out
 
 
+def _model_pass(
+    idle_build: bool,
+    phenotype: Mapping[str, float],
+    pose: Mapping[str, np.ndarray] | None,
+    facial: Mapping[str, list[float]],
+    batch: int,
+) -> dict:
+    """One batched anny pass: the same shape and pose in every row, `facial[action]` one weight
+    per row (actions not named are not passed: the model's default)."""
+    import torch
+
+    pose = dict(pose or {})
+    unknown = set(pose) - set(bone_names())
+    if unknown:
+        raise ValueError(f"unknown bones {sorted(unknown)}")
+    pheno = check_phenotype(phenotype)
+    with torch.no_grad(), _one_thread():
+        return get_model(idle_build)(
+            pose_parameters={
+                b: torch.from_numpy(_as_homogeneous(m))[None].repeat(batch, 1, 1)
+                for b, m in sorted(pose.items())
+            }
+            or None,
+            phenotype_kwargs={k: torch.full((batch,), v, dtype=torch.float64) for k, v in pheno.items()},
+            facial_actions={k: torch.tensor(v, dtype=torch.float64) for k, v in facial.items()} or None,
+        )
+
+
 def forward(
     phenotype: Mapping[str, float],
     pose: Mapping[str, np.ndarray] | None = None,
@@ -189,13 +217,6 @@ def forward(
     default 'local-ref' parameterisation (world-aligned axes: a bone's rotation in the model
     frame is the product of its ancestors' deltas and its own). The model build follows the
     actions (the idle build where an idle action is set) unless `idle_build` names it."""
-    import torch
-
-    names = set(bone_names())
-    pose = dict(pose or {})
-    unknown = set(pose) - names
-    if unknown:
-        raise ValueError(f"unknown bones {sorted(unknown)}")
     facial = dict(facial or {})
     if set(facial) - set(ALL_FACIAL_ACTIONS):
         raise ValueError(f"facial actions must be among {ALL_FACIAL_ACTIONS}, got {sorted(facial)}")
@@ -206,21 +227,12 @@ def forward(
         idle = idle_build
     if not idle:  # the first build, as every face had before the idle actions
         facial = {k: v for k, v in facial.items() if k in FACIAL_ACTIONS}
-    model = get_model(idle)
-    pheno = check_phenotype(phenotype)
-    with torch.no_grad(), _one_thread():
-        out = model(
-            pose_parameters={b: torch.from_numpy(_as_homogeneous(m))[None] for b, m in sorted(pose.items())}
-            or None,
-            phenotype_kwargs={k: torch.tensor([v], dtype=torch.float64) for k, v in pheno.items()},
-            facial_actions={k: torch.tensor([float(v)], dtype=torch.float64) for k, v in facial.items()}
-            or None,
-        )
-        return BodyOutput(
-            vertices=out["vertices"][0].numpy().copy(),
-            bone_poses=out["bone_poses"][0].numpy().copy(),
-            rest_bone_poses=out["rest_bone_poses"][0].numpy().copy(),
-        )
+    out = _model_pass(idle, phenotype, pose, {k: [float(v)] for k, v in facial.items()}, 1)
+    return BodyOutput(
+        vertices=out["vertices"][0].numpy().copy(),
+        bone_poses=out["bone_poses"][0].numpy().copy(),
+        rest_bone_poses=out["rest_bone_poses"][0].numpy().copy(),
+    )
 
 
 def forward_vertices(
@@ -232,25 +244,9 @@ def forward_vertices(
     """(B, V, 3) model-frame vertices of one posed body under B sets of facial actions, in one
     batched pass of the named build (~4x faster than B calls of `forward`; each row may differ
     from `forward`'s in the last bits)."""
-    import torch
-
     actions = ALL_FACIAL_ACTIONS if idle_build else FACIAL_ACTIONS
     for row in facial_rows:
         if set(row) - set(actions):
             raise ValueError(f"facial actions must be among {actions}, got {sorted(row)}")
-    batch = len(facial_rows)
-    pheno = check_phenotype(phenotype)
-    with torch.no_grad(), _one_thread():
-        out = get_model(idle_build)(
-            pose_parameters={
-                b: torch.from_numpy(_as_homogeneous(m))[None].repeat(batch, 1, 1)
-                for b, m in sorted((pose or {}).items())
-            }
-            or None,
-            phenotype_kwargs={k: torch.full((batch,), v, dtype=torch.float64) for k, v in pheno.items()},
-            facial_actions={
-                a: torch.tensor([float(row.get(a, 0.0)) for row in facial_rows], dtype=torch.float64)
-                for a in actions
-            },
-        )
-        return out["vertices"].numpy().copy()
+    columns = {a: [float(row.get(a, 0.0)) for row in facial_rows] for a in actions}
+    return _model_pass(idle_build, phenotype, pose, columns, len(facial_rows))["vertices"].numpy().copy()
