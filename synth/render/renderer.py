@@ -75,25 +75,25 @@ def _hook_colour_only(renderer) -> None:
     Relies on pyrender 0.1.45's `Renderer._read_main_framebuffer(scene, flags)`, which every
     offscreen render call ends with, its framebuffers `_main_fb_ms` / `_main_fb` and
     `_main_fb_dims`."""
+    from OpenGL.GL import (
+        GL_COLOR_BUFFER_BIT,
+        GL_DRAW_FRAMEBUFFER,
+        GL_LINEAR,
+        GL_READ_FRAMEBUFFER,
+        GL_RGB,
+        GL_UNSIGNED_BYTE,
+        glBindFramebuffer,
+        glBlitFramebuffer,
+        glReadPixels,
+    )
+    from pyrender import RenderFlags
+
     read_back = renderer._read_main_framebuffer
+    passed_on = RenderFlags.RGBA | RenderFlags.DEPTH_ONLY  # pyrender's own read-back for these
 
     def colour_only(scene, flags):
-        from pyrender import RenderFlags
-
-        if not flags & COLOUR_ONLY or flags & (RenderFlags.RGBA | RenderFlags.DEPTH_ONLY):
+        if not flags & COLOUR_ONLY or flags & passed_on:
             return read_back(scene, flags)
-        from OpenGL.GL import (
-            GL_COLOR_BUFFER_BIT,
-            GL_DRAW_FRAMEBUFFER,
-            GL_LINEAR,
-            GL_READ_FRAMEBUFFER,
-            GL_RGB,
-            GL_UNSIGNED_BYTE,
-            glBindFramebuffer,
-            glBlitFramebuffer,
-            glReadPixels,
-        )
-
         width, height = renderer._main_fb_dims
         glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb_ms)
         glBindFramebuffer(GL_DRAW_FRAMEBUFFER, renderer._main_fb)
