@@ -163,14 +163,12 @@ class RecordedBody:
 
 def recorded_body(person) -> RecordedBody | None:
     """The body of a `ScenePerson` posed from its record, or None where it cannot be."""
-    from scipy.spatial.transform import Rotation
+    from synth.people.poses import from_rotvec
 
     body = person.state.body
     if body.model != "anny" or body.model_to_world is None:
         return None
-    rotations = {
-        b: Rotation.from_rotvec(np.asarray(v, dtype=np.float64)).as_matrix() for b, v in body.pose.items()
-    }
+    rotations = {b: from_rotvec(v) for b, v in body.pose.items()}
     facial = dict(person.state.facial_actions)
     return RecordedBody(
         dict(body.phenotype), rotations, facial, np.asarray(body.model_to_world, dtype=np.float64)

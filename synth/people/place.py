@@ -54,11 +54,6 @@ def _rotvec(matrix: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(np.asarray(matrix)[:3, :3]).as_rotvec()
 
 
-def _from_rotvec(v: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(v))
-    return np.eye(3) if angle < 1e-15 else pz.axis_angle(v / angle, angle)
-
-
 @dataclass
 class PlacedBody:
     """A posed person in world coordinates (metres, Z up).
@@ -227,7 +222,7 @@ def _head_turn(base: Mapping[str, np.ndarray], yaw: float, pitch: float) -> dict
     partial = np.eye(3)
     for bone, share in _NECK_CHAIN:
         partial = partial @ np.asarray(base.get(bone, np.eye(3)))[:3, :3]
-        pz.set_world(rot, bone, torso @ _from_rotvec(share * turn_vec) @ partial)
+        pz.set_world(rot, bone, torso @ pz.from_rotvec(share * turn_vec) @ partial)
     return rot
 
 

@@ -82,6 +82,13 @@ def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
 
 
+def from_rotvec(v) -> np.ndarray:
+    """Rotation matrix of an axis-angle vector (radians; zero: the identity)."""
+    v = np.asarray(v, dtype=np.float64)
+    angle = float(np.linalg.norm(v))
+    return np.eye(3) if angle < 1e-15 else axis_angle(v / angle, angle)
+
+
 def rot_x(deg: float) -> np.ndarray:
     return axis_angle(np.array([1.0, 0.0, 0.0]), np.radians(deg))
 
