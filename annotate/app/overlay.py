@@ -28,6 +28,7 @@ class Overlay:
     def __init__(self, scene_api: viser.SceneApi, scene: AnnotationScene, video: Video | None) -> None:
         self.api, self.scene = scene_api, scene
         self.handles: dict[str, Any] = {}  # role -> scene handle
+        self._wxyz: dict[str, np.ndarray] = {}  # entity id -> its box's quaternion (0.1 ms each to convert)
         self._shown: dict[str, Any] = {}  # role -> what it shows, to skip unchanged updates
         self.frustum = None
         if video is not None:
@@ -83,7 +84,7 @@ class Overlay:
             self.handles[role] = self._box(role, entity)
             return
         handle.dimensions = _grown(entity)
-        handle.wxyz, handle.position = wxyz(entity.box.rotation), entity.box.center
+        handle.wxyz, handle.position = self._rotation(entity), entity.box.center
         if not handle.visible:
             handle.visible = True
 
@@ -112,11 +113,16 @@ class Overlay:
         if not handle.visible:
             handle.visible = True
 
+    def _rotation(self, entity: SceneEntity) -> np.ndarray:
+        if entity.id not in self._wxyz:
+            self._wxyz[entity.id] = wxyz(entity.box.rotation)
+        return self._wxyz[entity.id]
+
     def _box(self, role: str, entity: SceneEntity):
         colour = PERSON_HIGHLIGHT if role == "person" else TARGET_HIGHLIGHT
         return self.api.add_box(
             f"/annotate/{role}", color=colour, dimensions=_grown(entity),
-            opacity=0.35, wxyz=wxyz(entity.box.rotation), position=entity.box.center, cast_shadow=False,
+            opacity=0.35, wxyz=self._rotation(entity), position=entity.box.center, cast_shadow=False,
             receive_shadow=False,
         )  # fmt: skip
 

@@ -31,20 +31,25 @@ class Video:
     width: int
     height: int
     fov: float  # vertical field of view, radians (what viser's frustums take)
+    wxyz: np.ndarray  # (N, 4) each pose's rotation as a quaternion: converted once, not per frame shown
 
     @classmethod
     def from_trajectory(cls, root: Path, trajectory: Trajectory | None) -> Video | None:
         """None for scenes without a camera path (compose-only folders, bare scans)."""
         if trajectory is None or not trajectory.poses:
             return None
+        import viser.transforms as vtf
+
         k = trajectory.intrinsics
+        poses = trajectory.matrices("opencv")  # viser frustums use OpenCV axes too
         return cls(
             root=Path(root),
             frames=tuple(p.frame for p in trajectory.poses),
-            poses=trajectory.matrices("opencv"),  # viser frustums use OpenCV axes too
+            poses=poses,
             width=k.width,
             height=k.height,
             fov=math.radians(k.vfov_deg),
+            wxyz=vtf.SO3.from_matrix(poses[:, :3, :3]).wxyz,
         )
 
     def __len__(self) -> int:
@@ -68,10 +73,7 @@ class Video:
 
     def pose(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         """(wxyz, position) of frame `index`'s camera, for a viser frustum."""
-        import viser.transforms as vtf
-
-        m = self.poses[index]
-        return vtf.SO3.from_matrix(m[:3, :3]).wxyz, m[:3, 3]
+        return self.wxyz[index], self.poses[index][:3, 3]
 
 
 @lru_cache(maxsize=CACHE_FRAMES)

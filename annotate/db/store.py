@@ -509,8 +509,10 @@ class LabelStore:
             "ORDER BY created",
             args,
         )
+        # Rows were checked on their way in (`_checked`), so they are not validated again:
+        # `model_construct` is what keeps re-reading an annotator's labels after every add cheap.
         return [
-            Label(
+            Label.model_construct(
                 uid=r["label_uid"], annotator=r["annotator"], scene=r["scene"], subject=r["subject"],
                 object=r["object"], phrase=r["phrase"], frame=r["frame"], known_frame=bool(r["known"]),
                 created=r["created"], updated=r["seq"],
