@@ -11,10 +11,12 @@ the pause instead, as independent people would.
 
 The server runs in its own process (as in use); nine real websocket clients speaking viser's
 protocol (`tests/viser_probe.py`) connect, each logs in as a different annotator and labels one
-person. Each add is timed from the client sending its "Add" click to the updated relation
+person, and waits for the shared scene (points, boxes) to arrive, as a person waits for the
+page to draw. Each add is timed from the client sending its "Add" click to the updated relation
 list (the row with the new phrase) arriving back at that client. Afterwards every add is
 looked up in the database (annotator, person, target, phrase): nothing may be lost, and the
-exit status is 1 if anything is or the p95 misses the target. `--playing` clients play the
+exit status is 1 if anything is or the p95 misses the target. The server's CPU time over the
+adds (`/proc`, every thread of its process) is printed per add. `--playing` clients play the
 robot's video (5 fps image updates) meanwhile. By default every client adds back to back,
 far faster than people do. The scene is synthetic: a 9 x 7 m room with 5 people, 16 objects,
 250k points and a 300-frame 640x480 video.
@@ -32,6 +34,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -109,7 +112,7 @@ def serve(root: Path, db: Path, port: int, frames: int) -> None:
 
 
 async def annotator(url: str, name: str, token: str, person: str, targets: list[str], adds: int, play: bool,
-                    think: float, start: asyncio.Barrier, added: Added,
+                    think: float, start: asyncio.Barrier, added: Added, on_start: Callable[[], None],
                     delay: float = 0.0) -> list[float]:  # fmt: skip
     """One annotator's client: log in, choose a person, then time `adds` additions (kept in `added`)."""
     from viser_probe import ProbeClient
@@ -123,9 +126,11 @@ async def annotator(url: str, name: str, token: str, person: str, targets: list[
     await c.wait_for(lambda: c.has_text("logged in as"), timeout=60)
     await c.set_value("person", person)
     await c.wait_for(lambda: c.has_text(f"for **{person}**"), timeout=30)
+    await c.wait_for(lambda: c.replayed, timeout=120)  # the scene is on screen, as a person would wait for
     if play:
         await c.click("Play")
-    await start.wait()  # everyone logged in: now add at once
+    if await start.wait() == 0:  # everyone logged in: now add at once
+        on_start()
     await asyncio.sleep(delay)  # --spread: this client's phase within the pause
     combos = [(t, p) for p in PHRASES for t in targets if t != person]
     times = []
@@ -155,17 +160,33 @@ async def annotator(url: str, name: str, token: str, person: str, targets: list[
 
 
 async def run_clients(url: str, tokens: dict[str, str], people: list[str], targets: list[str],
-                      args: argparse.Namespace, added: Added) -> list[float]:  # fmt: skip
+                      args: argparse.Namespace, added: Added, server_pid: int) -> list[float]:  # fmt: skip
     start = asyncio.Barrier(len(tokens))
+
+    def on_start() -> None:
+        args.cpu_at_start = process_cpu_seconds(server_pid)
+        if args.mark_start:  # for attaching a profiler to the server for the adds alone
+            Path(args.mark_start).write_text(str(server_pid))
+
     runs = [
         annotator(url, name, token, people[i % len(people)], targets, args.adds, i < args.playing,
-                  args.think_ms / 1000, start, added,
+                  args.think_ms / 1000, start, added, on_start,
                   delay=i / len(tokens) * args.think_ms / 1000 if args.spread else 0.0)
         for i, (name, token) in enumerate(tokens.items())
     ]  # fmt: skip
     per_client = await asyncio.gather(*runs)
+    args.cpu_of_adds = process_cpu_seconds(server_pid) - args.cpu_at_start
     args.first_adds = [times[0] for times in per_client if times]  # the one burst --spread avoids
     return [ms for times in per_client for ms in times]
+
+
+def process_cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process `pid`, all its threads (Linux `/proc`; 0 elsewhere)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def machine() -> str:
@@ -197,6 +218,7 @@ def main() -> None:
     )
     parser.add_argument("--target-ms", type=float, default=100.0, help="the p95 to meet")
     parser.add_argument("--frames", type=int, default=300)
+    parser.add_argument("--mark-start", metavar="FILE", help="write the server's pid here as the adds start")
     parser.add_argument("--serve", nargs=3, metavar=("ROOT", "DB", "PORT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serve:
@@ -231,7 +253,8 @@ def main() -> None:
             targets = [e.id for e in scene.targets]
             t0 = time.perf_counter()
             added: Added = []
-            times = asyncio.run(run_clients(f"ws://127.0.0.1:{port}", tokens, people, targets, args, added))
+            url = f"ws://127.0.0.1:{port}"
+            times = asyncio.run(run_clients(url, tokens, people, targets, args, added, server.pid))
             wall = time.perf_counter() - t0
         finally:
             server.terminate()
@@ -249,6 +272,8 @@ def main() -> None:
     first = sorted(args.first_adds)
     print(f"each client's first add (started together unless --spread): "
           f"p50 {statistics.median(first):.1f} ms, max {first[-1]:.1f} ms")  # fmt: skip
+    per_add = args.cpu_of_adds / len(times) * 1000
+    print(f"server CPU while they added: {args.cpu_of_adds:.1f} s, {per_add:.1f} ms per add (video included)")
     lost = [a for a in added if a not in saved]
     print(f"labels in the database: {len(saved)} of {len(added)} adds; lost: {len(lost)}")
     met = p95 <= args.target_ms

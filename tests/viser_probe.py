@@ -43,6 +43,7 @@ class ProbeClient:
         self.size = size
         self.elements: dict[str, Element] = {}
         self.frames = 0  # websocket frames received: each is one of the server's message windows
+        self.replayed = False  # the shared scene's backlog (points, boxes) has all arrived
         self._ws: websockets.ClientConnection | None = None
         self._reader: asyncio.Task | None = None
         self._changed = asyncio.Event()
@@ -145,6 +146,8 @@ class ProbeClient:
                     e.markdown = value
                 else:
                     e.props[key] = value
+        elif kind == "ReplayDoneMessage":
+            self.replayed = True
         elif kind == "GuiRemoveMessage":
             self.elements.pop(m["uuid"], None)
         elif kind.startswith("Gui") and "uuid" in m and isinstance(m.get("props"), dict):
