@@ -35,16 +35,30 @@ class Actions(Protocol):
     def play(self) -> object: ...
 
 
-def wire(page: Page, act: Actions, choice: Choice, labels: LabelList, video: bool) -> None:
-    """Connect inputs to actions; updates we make ourselves (event.client None) are ignored."""
+Run = Callable[..., None]  # queues an action: `ActionQueue.submit`
+
+
+def wire(page: Page, act: Actions, choice: Choice, labels: LabelList, video: bool, run: Run) -> None:
+    """Connect inputs to actions, queued with `run`; our own updates (event.client None) are ignored.
+
+    The callbacks are coroutines so that viser calls them on its event loop, which only
+    queues the action: a plain function would go to viser's thread pool first.
+    """
 
     def on_update(handle, fn: Callable[[Any], Any]) -> None:
-        handle.on_update(lambda event: None if event.client is None else fn(event.target.value))
+        async def queue(event) -> None:
+            if event.client is not None:
+                run(fn, event.target.value)
+
+        handle.on_update(queue)
 
     def on_click(handle, fn: Callable[[], Any]) -> None:
-        handle.on_click(lambda _event: fn())
+        async def queue(_event) -> None:
+            run(fn)
 
-    on_click(page.login_button, act.login)
+        handle.on_click(queue)
+
+    page.login_button.on_click(lambda _event: act.login())  # not queued: its token check takes ~50 ms
     on_click(page.logout, act.logout)
     on_update(page.person, lambda v: act.choose_person(choice.persons.get(v, v)))
     on_update(page.done, lambda v: act.set_done(bool(v)))
@@ -66,8 +80,8 @@ def wire(page: Page, act: Actions, choice: Choice, labels: LabelList, video: boo
 class Shortcuts:
     """Keyboard shortcuts through viser's command palette (client-scoped: this tab only), while logged in."""
 
-    def __init__(self, client: viser.ClientHandle, act: Actions, video: bool) -> None:
-        self.client, self.video = client, video
+    def __init__(self, client: viser.ClientHandle, act: Actions, video: bool, run: Run) -> None:
+        self.client, self.video, self.run = client, video, run
         self.do: dict[str, Callable[[], Any]] = {
             "Add relation": act.add,
             "Undo": act.undo,
@@ -87,8 +101,14 @@ class Shortcuts:
             if not self.video and text.is_video_command(label):
                 continue
             command = self.client.gui.add_command(label, description=what, hotkey=key, modifier=modifier)
-            command.on_trigger(lambda _event, fn=self.do[label]: fn())
+            command.on_trigger(self._queue(self.do[label]))
             self._commands.append(command)
+
+    def _queue(self, fn: Callable[[], Any]) -> Callable[[Any], Any]:
+        async def queue(_event) -> None:
+            self.run(fn)
+
+        return queue
 
     def remove(self) -> None:
         for command in self._commands:

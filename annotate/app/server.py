@@ -16,6 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 import viser
 
 from annotate.annotation_scene import AnnotationScene
+from annotate.app.dispatch import ActionQueue
 from annotate.app.session import Session
 from annotate.app.shared_scene import add_shared_scene, frame_camera
 from annotate.app.video import Video
@@ -36,6 +37,7 @@ class AnnotatorServer:
         self.video = Video.from_trajectory(scene.root, scene.trajectory)
         self.canonicalizer = store.canonicalizer  # the preview shows what the store will save
         self.canonicalizer("sitting on")  # loads lemminflect's tables now, not during someone's first add
+        self.actions = ActionQueue()
         self.sessions: dict[int, Session] = {}
         self._sessions_lock = threading.Lock()
         self._sync_pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="annotate-sync")
@@ -78,6 +80,7 @@ class AnnotatorServer:
         for s in sessions:
             s.close()
         self._sync_pool.shutdown(wait=False, cancel_futures=True)
+        self.actions.close()
         self.viser.stop()
 
     # --- clients ----------------------------------------------------------------------------

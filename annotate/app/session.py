@@ -4,11 +4,12 @@ The parts: `Login` (name and token, the kept login), `Choice` (the person and ta
 3D), `LabelList` (add, edit, delete, undo, done), `Playback` (the video), `controls` (inputs and
 shortcuts); they share a `Tab` (the client, the page, who is logged in, their labels).
 
-Every public method is an action: it runs under the session's lock (viser runs plain
-callbacks on a thread pool, so two clicks can arrive at once), writes straight to the
-store, and never raises: bad input (`InputError`) becomes a message on the page and
-writes nothing; a bug is logged and reported on the page, and the session lives on.
-GUI callbacks call these methods, and tests call them directly.
+Every public method is an action: it runs under the session's lock (the page's clicks run
+on the server's `ActionQueue`, but tests, the video player and other tabs' syncs call from
+threads of their own), writes straight to the store, and never raises: bad input
+(`InputError`) becomes a message on the page and writes nothing; a bug is logged and
+reported on the page, and the session lives on. GUI callbacks call these methods, and tests
+call them directly.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import viser
 
 from annotate.annotation_scene import AnnotationScene
 from annotate.app.controls import Shortcuts, wire
+from annotate.app.dispatch import ActionQueue
 from annotate.app.guard import Guard
 from annotate.app.labelling import LabelList
 from annotate.app.login import Login
@@ -44,6 +46,7 @@ class SessionHost(Protocol):
     scene: AnnotationScene
     video: Video | None
     canonicalizer: Canonicalizer  # the preview shows what the store will save
+    actions: ActionQueue  # where the page's clicks run, in arrival order
 
     def sync_other_tabs(self, session: Session) -> None: ...
 
@@ -74,8 +77,9 @@ class Session:
         self.choice = Choice(self.tab, self.scene, self.overlay, on_person=self._person_chosen)
         self.label_list = LabelList(self.tab, self.choice, self.scene, app.canonicalizer, saved=self._saved)
         self.playback = Playback(self.tab, self.video, self.overlay, self.guard)
-        self.shortcuts = Shortcuts(client, self, video=self.video is not None)
-        wire(self.page, self, self.choice, self.label_list, video=self.video is not None)
+        run, video = app.actions.submit, self.video is not None
+        self.shortcuts = Shortcuts(client, self, video=video, run=run)
+        wire(self.page, self, self.choice, self.label_list, video=video, run=run)
 
     # --- what the page shows ----------------------------------------------------------------
 
