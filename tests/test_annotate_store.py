@@ -211,3 +211,49 @@ def test_not_a_database_is_named(tmp_path):
         LabelStore(bad)
     with pytest.raises(InputError, match="no such folder"):
         LabelStore(tmp_path / "missing" / "labels.db")
+
+
+def test_the_kept_view_of_labels_matches_the_whole_log(store):
+    """`labels` replays only new events; through random adds, edits, deletes and undos, some
+    written by a second store on the same file (another process), it must equal a full read."""
+    import numpy as np
+
+    from annotate.db.store import DuplicateLabel
+
+    tokens = store.add_annotators(["ana", "ben"])
+    other = LabelStore(store.path)
+    ana = [s.authenticate("ana", tokens["ana"]) for s in (store, other)]
+    ben = store.authenticate("ben", tokens["ben"])
+    targets = ["sofa_1", "table_1"]  # the fixture's one person, person_1, is the subject
+    phrases = ["sitting on", "looking at", "touching", "holding", "pointing at", "leaning on"]
+    rng = np.random.default_rng(7)
+
+    def full(s: LabelStore, who: Annotator):
+        return s._current(s._conn(), "e.annotator_id=? AND e.scene=?", (who.id, SCENE))
+
+    for step in range(120):
+        k = int(rng.integers(2))  # which store writes
+        s, who = (store, other)[k], ana[k]
+        live = s.labels(who, SCENE)
+        op = rng.choice(["add", "add", "edit", "delete", "undo", "ben"])
+        try:
+            if op == "add" or (op in ("edit", "delete") and not live):
+                target, phrase = str(rng.choice(targets)), str(rng.choice(phrases))
+                s.add_label(who, SCENE, "person_1", target, phrase)
+            elif op == "edit":
+                label = live[int(rng.integers(len(live)))]
+                s.edit_label(who, label.uid, phrase=str(rng.choice(phrases)))
+            elif op == "delete":
+                s.delete_label(who, live[int(rng.integers(len(live)))].uid)
+            elif op == "undo":
+                s.undo(who, SCENE)
+            else:  # another annotator's work must not show in ana's view
+                target, phrase = str(rng.choice(targets)), str(rng.choice(phrases))
+                store.add_label(ben, SCENE, "person_1", target, phrase)
+        except DuplicateLabel:
+            pass
+        for view, who_there in ((store, ana[0]), (other, ana[1]), (store, ben)):
+            assert [x.model_dump() for x in view.labels(who_there, SCENE)] == [
+                x.model_dump() for x in full(view, who_there)
+            ], f"step {step} ({op})"
+    assert len(store.labels(ana[0], SCENE)) > 3  # the walk kept some labels alive

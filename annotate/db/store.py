@@ -30,6 +30,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 
 from annotate.annotation_scene import AnnotationScene, SceneEntities
 from annotate.db.committer import GroupCommitter
+from annotate.db.live import LiveLabels
 from s3dsg.entities import EntityId
 from s3dsg.errors import InputError
 from s3dsg.frames.canonicalize import MAX_PHRASE_CHARS, Canonicalizer, default_canonicalizer
@@ -160,6 +161,7 @@ class LabelStore:
         self.canonicalizer = canonicalizer or default_canonicalizer()
         self._committer = GroupCommitter(self._connect)
         self._tables: dict[str, SceneEntities] = {}
+        self._live_labels: LiveLabels[Label] = LiveLabels(_label_from_row)
         self._open_schema()
 
     # --- connections -----------------------------------------------------------------------
@@ -399,8 +401,8 @@ class LabelStore:
         return self._write(job)
 
     def labels(self, who: Annotator, scene: str) -> list[Label]:
-        """The annotator's own live labels in `scene`, oldest first."""
-        return self._current(self._conn(), "e.annotator_id=? AND e.scene=?", (who.id, scene))
+        """The annotator's own live labels in `scene`, oldest first (kept up to date by `LiveLabels`)."""
+        return self._live_labels.labels(self._conn(), who.id, scene)
 
     def all_labels(self, scene: str | None = None) -> list[Label]:
         """Every annotator's live labels (for aggregation, agreement and export)."""
@@ -509,16 +511,17 @@ class LabelStore:
             "ORDER BY created",
             args,
         )
-        # Rows were checked on their way in (`_checked`), so they are not validated again:
-        # `model_construct` is what keeps re-reading an annotator's labels after every add cheap.
-        return [
-            Label.model_construct(
-                uid=r["label_uid"], annotator=r["annotator"], scene=r["scene"], subject=r["subject"],
-                object=r["object"], phrase=r["phrase"], frame=r["frame"], known_frame=bool(r["known"]),
-                created=r["created"], updated=r["seq"],
-            )
-            for r in rows
-        ]  # fmt: skip
+        return [_label_from_row(r, r["created"]) for r in rows]
+
+
+def _label_from_row(r: sqlite3.Row, created: int) -> Label:
+    # Rows were checked on their way in (`_checked`), so they are not validated again
+    # (`model_construct`): the annotator re-reads labels after every add.
+    return Label.model_construct(
+        uid=r["label_uid"], annotator=r["annotator"], scene=r["scene"], subject=r["subject"],
+        object=r["object"], phrase=r["phrase"], frame=r["frame"], known_frame=bool(r["known"]),
+        created=created, updated=r["seq"],
+    )  # fmt: skip
 
 
 def check_name(name: str) -> str:
