@@ -240,8 +240,8 @@ def test_an_add_reaches_the_page_in_one_message_window(app: App) -> None:
     assert any(m.get("type") == "LineSegmentsMessage" for _, m in arrivals)
 
 
-def test_the_3d_highlights_are_moved_not_remade(app: App) -> None:
-    """Choosing and adding update the client's few overlay nodes; none is removed and made again."""
+def test_the_3d_highlights_are_made_once_then_shown_or_hidden(app: App) -> None:
+    """Choosing and adding update the client's overlay nodes; none is removed and made again."""
     page, s = app.login("alice")
     made: list[str] = []
     removed: list[str] = []
@@ -257,11 +257,14 @@ def test_the_3d_highlights_are_moved_not_remade(app: App) -> None:
     app.loop.run(page.wait_for(lambda: page.has_text("| table_1 | looking at |")))
     app.loop.run(asyncio.sleep(0.3))
     unwatch()
-    # each node made at most once (the person's box may be made at login, before or after the
-    # watch starts on a loaded machine), none removed: later choices and adds move them
-    assert removed == [] and len(made) == len(set(made))
-    assert {"/annotate/relations", "/annotate/target"} <= set(made) <= {
-        "/annotate/person", "/annotate/relations", "/annotate/target"}  # fmt: skip
+    # the boxes are made at login, hidden (their messages may still arrive after the watch
+    # starts), the relation lines on the first add; each once, none removed: choosing sofa_1
+    # again shows its box again
+    assert {"target/sofa_1", "target/table_1", "person/person_1"} <= set(s.overlay._boxes)
+    assert removed == [] and len(made) == len(set(made)) and "/annotate/relations" in made
+    assert set(made) <= {"/annotate/relations"} | {f"/annotate/{key}" for key in s.overlay._boxes}
+    assert s.overlay.handles["target"].visible and s.overlay.handles["target"].name.endswith("sofa_1")
+    assert not s.overlay._boxes["target/table_1"].visible  # one target box shows at a time
     assert s.overlay.shown == {"person": "person_1", "target": "sofa_1",
                                "relations": ("person_1", ("sofa_1", "table_1"))}  # fmt: skip
     # a line to each related target, none to the others (a zero-length segment at the head)

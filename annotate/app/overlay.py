@@ -27,8 +27,8 @@ class Overlay:
 
     def __init__(self, scene_api: viser.SceneApi, scene: AnnotationScene, video: Video | None) -> None:
         self.api, self.scene = scene_api, scene
-        self.handles: dict[str, Any] = {}  # role -> scene handle
-        self._wxyz: dict[str, np.ndarray] = {}  # entity id -> its box's quaternion (0.1 ms each to convert)
+        self.handles: dict[str, Any] = {}  # role -> the scene handle showing it now
+        self._boxes: dict[str, Any] = {}  # "role/entity id" -> that entity's highlight box
         self._shown: dict[str, Any] = {}  # role -> what it shows, to skip unchanged updates
         self.frustum = None
         if video is not None:
@@ -45,15 +45,24 @@ class Overlay:
     def update(self, person: str | None, target: str | None, related: tuple[str, ...]) -> None:
         """Highlight `person` and `target`; draw lines from the person's head to what they relate to.
 
-        The nodes are made once and then moved, reshaped or hidden: making a viser node costs
-        far more than updating one (its creation message, then type hints on its first update),
-        and this runs on every choice and every add of every annotator.
+        Every node is made once and then shown, hidden or (the lines) reshaped: making a viser
+        node costs far more than updating one (its creation message, then type hints on its
+        first update), and moving one costs viser's pose checks, while this runs on every
+        choice and every add of every annotator.
         """
         if self.frustum is not None and not self.frustum.visible:
             self.frustum.visible = True  # viser sends a visibility message on every set, changed or not
         self._place("person", person)
         self._place("target", target)
         self._relations(person, related)
+
+    def prepare(self) -> None:
+        """Make every highlight box now, hidden (at login): a choice then only shows one."""
+        for role, entities in (("person", self.scene.humans), ("target", self.scene.targets)):
+            for entity in entities:
+                key = f"{role}/{entity.id}"
+                if key not in self._boxes:
+                    self._boxes[key] = self._box(role, entity, visible=False)
 
     def clear(self) -> None:
         for role in list(self._shown):
@@ -73,20 +82,21 @@ class Overlay:
             handle.visible = False
 
     def _place(self, role: str, entity_id: str | None) -> None:
+        """Show `role`'s box on `entity_id`: one box per entity (made by `prepare`, or here on its
+        first choice), shown or hidden by a visibility message: a choice sets no pose or size."""
         if self._shown.get(role) == entity_id:
             return  # unchanged: send nothing
+        self._hide(role)
         self._shown[role] = entity_id
         if entity_id is None:
-            self._hide(role)
             return
-        entity, handle = self.scene.entity(entity_id), self.handles.get(role)
+        key = f"{role}/{entity_id}"
+        handle = self._boxes.get(key)
         if handle is None:
-            self.handles[role] = self._box(role, entity)
-            return
-        handle.dimensions = _grown(entity)
-        handle.wxyz, handle.position = self._rotation(entity), entity.box.center
-        if not handle.visible:
+            handle = self._boxes[key] = self._box(role, self.scene.entity(entity_id))
+        elif not handle.visible:
             handle.visible = True
+        self.handles[role] = handle
 
     def _relations(self, person: str | None, related: tuple[str, ...]) -> None:
         """One segment per target, fixed in number and order: a target not related is a
@@ -113,17 +123,12 @@ class Overlay:
         if not handle.visible:
             handle.visible = True
 
-    def _rotation(self, entity: SceneEntity) -> np.ndarray:
-        if entity.id not in self._wxyz:
-            self._wxyz[entity.id] = wxyz(entity.box.rotation)
-        return self._wxyz[entity.id]
-
-    def _box(self, role: str, entity: SceneEntity):
+    def _box(self, role: str, entity: SceneEntity, visible: bool = True):
         colour = PERSON_HIGHLIGHT if role == "person" else TARGET_HIGHLIGHT
         return self.api.add_box(
-            f"/annotate/{role}", color=colour, dimensions=_grown(entity),
-            opacity=0.35, wxyz=self._rotation(entity), position=entity.box.center, cast_shadow=False,
-            receive_shadow=False,
+            f"/annotate/{role}/{entity.id}", color=colour, dimensions=_grown(entity),
+            opacity=0.35, wxyz=wxyz(entity.box.rotation), position=entity.box.center, cast_shadow=False,
+            receive_shadow=False, visible=visible,
         )  # fmt: skip
 
 

@@ -232,6 +232,7 @@ class Session:
 
     def _entered(self) -> None:
         self.shortcuts.add()
+        self.overlay.prepare()
         self.tab.reload()
         self.tab.show(f"Welcome, {self.tab.need_login().name}.")
         self.tab.set_save_state()
