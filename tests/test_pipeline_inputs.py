@@ -23,11 +23,11 @@ from pipeline.inputs.heads.oracle import perturb
 from pipeline.inputs.robot_dataset import RobotDataset
 from pipeline.inputs.safe_pickle import StandIn, config_value, load_pickle_gz, loads
 from pipeline.mapping.conceptgraphs_import import import_conceptgraphs_map
-from pipeline.mapping.objectmap import ObjectMap, node_cloud
 from s3dsg.camera import CameraIntrinsics
 from s3dsg.errors import InputError
 from s3dsg.heads import HeadObservation, HeadObservationsFile
 from s3dsg.io import read_model, write_model
+from s3dsg.objectmap import ObjectMap, node_cloud
 from s3dsg.scene import SceneRecord
 from synth.render.head_observations import (
     HEAD_RADIUS_M,

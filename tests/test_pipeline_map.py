@@ -26,10 +26,10 @@ from pipeline.inputs.detections import make_detector
 from pipeline.inputs.detections.base import Detection
 from pipeline.inputs.robot_dataset import RobotDataset
 from pipeline.mapping.fuse import MapIndex, build_map, node_id_stem
-from pipeline.mapping.objectmap import ObjectMap, node_cloud
 from pipeline.run.people_reconstruction import PeopleTracker
 from s3dsg.camera import CameraIntrinsics
 from s3dsg.cli import run
+from s3dsg.objectmap import ObjectMap, node_cloud
 from s3dsg.ply import read_ply
 
 FRAMES, WIDTH, HEIGHT = 6, 160, 120

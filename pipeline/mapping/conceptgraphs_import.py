@@ -26,10 +26,10 @@ import numpy as np
 from pipeline.inputs.detections.base import is_person
 from pipeline.inputs.detections.oracle import BACKGROUND_CLASSES
 from pipeline.inputs.safe_pickle import config_value, load_pickle_gz
-from pipeline.mapping.objectmap import MAP_CLOUDS, MapNode, ObjectMap
 from s3dsg.errors import InputError
 from s3dsg.geometry import Box3D
 from s3dsg.io import atomic_write_bytes
+from s3dsg.objectmap import MAP_CLOUDS, MapNode, ObjectMap
 from s3dsg.ply import CLOUD_DTYPE, encode_ply
 
 DEFAULT_VOXEL_M = 0.025  # ConceptGraphs' downsample_voxel_size default, when cfg does not say

@@ -36,9 +36,9 @@ from pipeline.backprojection import (
     overlap_ratio,
     voxel_down,
 )
-from pipeline.mapping.objectmap import MAP_CLOUDS, MapNode, ObjectMap, node_cloud
 from s3dsg.errors import InputError
 from s3dsg.io import atomic_write_bytes
+from s3dsg.objectmap import MAP_CLOUDS, MapNode, ObjectMap, node_cloud
 from s3dsg.ply import CLOUD_DTYPE, encode_ply
 
 MATCH_OVERLAP = 0.25  # a detection joins a node when this share of its points lies on the node

@@ -73,8 +73,8 @@ def build_graph(scene_id: str, model, edges, states: dict[str, Counter]) -> Soci
 
 def write_clouds(out: Path, model) -> None:
     """Every node's cloud under RUN/clouds/ (binary PLY, s3dsg.ply.CLOUD_DTYPE)."""
-    from pipeline.mapping.objectmap import node_cloud
     from s3dsg.io import atomic_write_bytes
+    from s3dsg.objectmap import node_cloud
     from s3dsg.ply import CLOUD_DTYPE, encode_ply
 
     def cloud(points: np.ndarray, colors: np.ndarray | None, instance: int) -> bytes:

@@ -47,9 +47,9 @@ class SceneModel:
         from pipeline.inputs.detections import detector_for
         from pipeline.inputs.heads import make_head_source
         from pipeline.mapping.fuse import MapIndex, build_map
-        from pipeline.mapping.objectmap import ObjectMap
         from pipeline.run.people_reconstruction import PeopleTracker
         from s3dsg.errors import InputError
+        from s3dsg.objectmap import ObjectMap
 
         detector = detector_for(config, dataset)
         if config.heads == "file":
@@ -184,7 +184,7 @@ class SceneModel:
         from scipy.spatial import cKDTree
 
         from pipeline.backprojection import voxel_down
-        from pipeline.mapping.objectmap import node_cloud
+        from s3dsg.objectmap import node_cloud
 
         self.people = self.tracker.people()
         self.entities = []
