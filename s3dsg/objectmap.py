@@ -1,4 +1,8 @@
-"""`map.json`: the object 3DSG without humans, each node with its point cloud (PLY) and box."""
+"""`map.json`: the object 3DSG without humans, each node with its point cloud (PLY) and box.
+
+`people` (`pipeline map --people`) optionally holds people fused the same way, for annotating a
+capture before any method has run on it; the pipeline reads only `nodes`, never `people`
+(people are its human module's job)."""
 
 from __future__ import annotations
 
@@ -6,7 +10,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_serializer
 
 from s3dsg.entities import EntityId
 from s3dsg.errors import InputError
@@ -36,6 +40,18 @@ class ObjectMap(Versioned):
     detections: str = Field(description="the detector it was fused from, or the imported file")
     voxel_size: float = Field(gt=0, description="metres")
     nodes: list[MapNode] = Field(default_factory=list)
+    people: list[MapNode] = Field(
+        default_factory=list,
+        description="people fused from person detections over all frames (`pipeline map --people`)",
+    )
+
+    @model_serializer(mode="wrap")
+    def _without_empty_people(self, handler):
+        # A map without people keeps the bytes it had before people could be mapped.
+        data = handler(self)
+        if not self.people:
+            data.pop("people", None)
+        return data
 
     @classmethod
     def load(cls, path: str | Path) -> ObjectMap:

@@ -55,6 +55,12 @@ def built(dataset, tmp_path_factory) -> tuple[ObjectMap, Path]:
     return build_map(dataset, make_detector("oracle", dataset), out), out
 
 
+@pytest.fixture(scope="module")
+def built_with_people(dataset, tmp_path_factory) -> tuple[ObjectMap, Path]:
+    out = tmp_path_factory.mktemp("map_people") / "map.json"
+    return build_map(dataset, make_detector("oracle", dataset), out, people=True), out
+
+
 # -- geometry -----------------------------------------------------------------------------
 
 
@@ -157,6 +163,61 @@ def test_map_is_deterministic(dataset, built, tmp_path) -> None:
     assert again.read_bytes() == path.read_bytes()
     for node in object_map.nodes:
         assert (tmp_path / node.point_cloud).read_bytes() == (path.parent / node.point_cloud).read_bytes()
+
+
+def test_people_are_fused_into_their_own_list_on_the_person(built_with_people) -> None:
+    object_map, path = built_with_people
+    assert [n.id for n in object_map.people] == ["person_1"]
+    (person,) = object_map.people
+    assert person.class_name == "person" and person.point_cloud == "map_clouds/person_1.ply"
+    assert ObjectMap.load(path) == object_map
+    points = node_cloud(path, person)
+    assert len(points) == person.n_points > 100
+    assert _inside(points, "person", margin=0.03) > 0.99
+    assert person.n_detections == FRAMES and person.frames == list(range(FRAMES))
+    truth = GT["person"]
+    top = person.box.center[2] + person.box.extent[2] / 2
+    assert abs(top - truth.upper[2]) < 0.03
+    # its cloud's instance value follows the objects': no value is shared across the map
+    instances = {int(read_ply(path.parent / n.point_cloud)["instance"][0]) for n in object_map.nodes}
+    assert int(read_ply(path.parent / person.point_cloud)["instance"][0]) == len(object_map.nodes) + 1
+    assert instances == set(range(1, len(object_map.nodes) + 1))
+
+
+def test_people_leave_the_nodes_byte_for_byte_as_they_were(built, built_with_people) -> None:
+    plain_map, plain = built
+    with_people, path = built_with_people
+    # without --people the file holds no `people` key (older maps keep their bytes and still load)
+    assert '"people"' not in plain.read_text() and plain_map.people == []
+    assert with_people.nodes == plain_map.nodes and with_people.people
+    # everything before `people` is the plain map's text: the nodes' bytes are unchanged
+    head = plain.read_text().removesuffix("\n}\n")
+    assert path.read_text().startswith(head + ',\n  "people": [\n')
+    for node in plain_map.nodes:
+        assert (path.parent / node.point_cloud).read_bytes() == (plain.parent / node.point_cloud).read_bytes()
+    assert not (plain.parent / "map_clouds" / "person_1.ply").exists()
+
+
+def test_people_ids_follow_object_ids_of_the_same_stem(dataset, tmp_path) -> None:
+    """An object class whose id stem is `person` ("person_", not a person word, given the table):
+    the people's ids count on after its nodes', so no id names two entities."""
+
+    class Statue:
+        name = "statue"
+
+        def __init__(self) -> None:
+            self.inner = make_detector("oracle", dataset)
+
+        def detect(self, frame):
+            dets = self.inner.detect(frame)
+            return [
+                dataclasses.replace(d, class_name="person_") if d.class_name == "table" else d for d in dets
+            ]
+
+    result = build_map(dataset, Statue(), tmp_path / "map.json", people=True)
+    ids = [n.id for n in (*result.nodes, *result.people)]
+    assert "person_1" in [n.id for n in result.nodes] and [n.id for n in result.people] == ["person_2"]
+    assert len(set(ids)) == len(ids)
 
 
 def test_two_separate_detections_of_a_class_make_two_nodes(dataset, tmp_path) -> None:
@@ -352,6 +413,17 @@ def test_cli_builds_the_detector_a_run_would(dataset, built, tmp_path, capsys) -
     code = run([*args, "--detections", "conceptgraphs", "--detections-dir", str(tmp_path)])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "no gsa_detections_gt folder" in err  # the conceptgraphs detector got it
+
+
+def test_cli_maps_people_with_the_flag(dataset, built_with_people, tmp_path, capsys) -> None:
+    out = tmp_path / "cli" / "map.json"
+    args = ["pipeline", "map", str(dataset.root), "--out", str(out), "--no-progress", "--people"]
+    assert run(args) == 0
+    assert "map: 4 nodes, 4 classes, 1 people, 6 frames in " in capsys.readouterr().out
+    assert out.read_bytes() == built_with_people[1].read_bytes()
+    code = run([*args[:-1], "--people", "--import-conceptgraphs", str(tmp_path / "cg.pkl.gz")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--people" in err, err
 
 
 def test_cli_refuses_a_folder_that_is_not_a_dataset(tmp_path, capsys) -> None:

@@ -48,6 +48,12 @@ def import_options(command: Callable[..., Any]) -> Callable[..., Any]:
 @import_options
 @voxel_option(default=0.025)
 @frame_stride_option(default=1, show_default=True)
+@click.option(
+    "--people",
+    is_flag=True,
+    help="Also fuse the person detections, as objects are, into map.json's separate `people` list "
+    "(for annotating a capture from its map; the pipeline never reads them).",
+)
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Progress bar on stderr.")
 def map_command(
     dataset: Path,
@@ -60,11 +66,12 @@ def map_command(
     class_map: str | None,
     voxel: float,
     frame_stride: int,
+    people: bool,
     progress: bool,
     **imports: Path | None,
 ) -> None:
-    """Fuse DATASET's per-frame detections into an object map, people excluded (ConceptGraphs-style),
-    or import a ConceptGraphs map."""
+    """Fuse DATASET's per-frame detections into an object map, people excluded (ConceptGraphs-style)
+    unless --people, or import a ConceptGraphs map."""
     from pipeline.config import RunConfig
     from pipeline.inputs.detections import detector_for
     from pipeline.inputs.robot_dataset import RobotDataset
@@ -76,6 +83,8 @@ def map_command(
         raise InputError(
             f"import one map at a time, not {' and '.join('--' + n.replace('_', '-') for n in given)}"
         )
+    if given and people:
+        raise InputError("--people fuses person detections; an imported map has none to add")
     for name, path in given.items():
         fmt = name.removeprefix("import_")
         module, _, function = MAP_IMPORTERS[fmt][0].partition(":")
@@ -94,7 +103,7 @@ def map_command(
     )
     detector = detector_for(chosen, robot)
     result, seconds = timed_build(
-        robot, detector, out, voxel=voxel, frame_stride=frame_stride, progress=progress
+        robot, detector, out, voxel=voxel, frame_stride=frame_stride, progress=progress, people=people
     )
     frames = len(robot.frames[::frame_stride])
     click.echo(f"{summary_line(result, seconds, frames)}; wrote {out}")

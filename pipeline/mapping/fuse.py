@@ -18,7 +18,7 @@ import re
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +47,7 @@ MIN_POINTS = 16  # ConceptGraphs' min_points_threshold: smaller detections are d
 # ConceptGraphs' BG_CLASSES: each is one node per map, every detection of it merged in.
 BACKGROUND_CLASSES = frozenset({"wall", "floor", "ceiling"})
 FLUSH_POINTS = 200_000  # a background node re-voxelises its pending points past this many
+PERSON_CLASS = "person"  # the class of every node in a map's `people`
 
 
 @dataclass
@@ -88,6 +89,15 @@ class _Node(CachedCloud):
         self._tree = self._bounds = self._radius = None
 
 
+@dataclass
+class _Layer:
+    """Nodes fused from one kind of detection (the objects, or the people) and its background
+    classes' nodes by class."""
+
+    nodes: list[_Node] = field(default_factory=list)
+    background: dict[str, int] = field(default_factory=dict)
+
+
 def node_id_stem(class_name: str) -> str:
     """A class name as the stem of a valid entity id: 'TV stand' -> 'tv_stand'."""
     stem = re.sub(r"[^a-z0-9]+", "_", class_name.strip().lower()).strip("_") or "object"
@@ -110,13 +120,16 @@ def build_map(
     dbscan_min_points: int = DBSCAN_MIN_POINTS,
     background_classes: frozenset[str] = BACKGROUND_CLASSES,
     join_fragments: bool = True,
+    people: bool = False,
 ) -> ObjectMap:
     """Fuse `detector`'s detections over `dataset` (a RobotDataset) into a map written to `out`.
 
     Writes `out` (map.json) and `map_clouds/<id>.ply` beside it, the clouds first, so a map
     file always finds its clouds. Same inputs, same bytes. Classes in `background_classes`
     (walls, floors, ceilings) each make one node, as ConceptGraphs' background objects.
-    `join_fragments` adds our merge of same-class fragments (see `_merge_pass`).
+    `join_fragments` adds our merge of same-class fragments (see `_merge_pass`). `people` also
+    fuses the person detections, by the same code, into the map's separate `people` list (class
+    "person", ids after the objects'); `nodes` are the same with or without it.
     """
     if voxel <= 0:
         raise InputError(f"voxel size must be positive, got {voxel}")
@@ -124,51 +137,66 @@ def build_map(
         raise InputError(f"frame stride must be at least 1, got {frame_stride}")
     K = dataset.intrinsics
     stride = auto_stride(K.width)
-    nodes: list[_Node] = []
-    background: dict[str, int] = {}  # background class -> its node's index
+    objects, persons = _Layer(), _Layer()
+
+    def fuse(layer: _Layer, frame: int, detections: list, depth, rgb, pose) -> None:
+        """One frame's detections into `layer`'s nodes."""
+        nodes, background = layer.nodes, layer.background
+        observed = []
+        for det in detections:
+            # A background class is one node whatever its parts, so no cluster is
+            # singled out (and DBSCAN over a whole floor would dominate the build).
+            bg = _is_background(det.class_name, background_classes)
+            points, colors, _ = mask_cloud(
+                det.mask, depth, rgb, K, pose, voxel=voxel, stride=stride, eps=eps,
+                min_points=dbscan_min_points, denoise=not bg,
+            )  # fmt: skip
+            if len(points) >= min_points:
+                observed.append((det, points, colors))
+        # Match the whole frame against the map as it stood before it (as ConceptGraphs).
+        is_bg = [_is_background(det.class_name, background_classes) for det, _, _ in observed]
+        matches = [
+            None if bg else _best_node(nodes, det.class_name, pts, voxel, match_overlap)
+            for (det, pts, _), bg in zip(observed, is_bg, strict=True)
+        ]
+        for (det, points, colors), match, bg in zip(observed, matches, is_bg, strict=True):
+            if bg:
+                match = background.get(det.class_name)
+            if match is None:
+                nodes.append(_Node(det.class_name, points, colors, {frame}, 1, float(det.confidence)))
+                if bg:
+                    background[det.class_name] = len(nodes) - 1
+                continue
+            node = nodes[match]
+            node.absorb(points, colors, voxel, lazy=bg)
+            node.frames.add(frame)
+            node.n_detections += 1
+            node.confidence = max(node.confidence, float(det.confidence))
+
+    def finish(nodes: list[_Node]) -> list[_Node]:
+        for node in nodes:
+            node.flush(voxel)
+        nodes = _merge_pass(nodes, voxel, merge_overlap, background_classes, eps if join_fragments else None)
+        return [n for n in nodes if len(n.points) >= min_points and n.n_detections >= min_detections]
+
     frames = dataset.frames[::frame_stride]
     with _progress(len(frames), progress) as tick:
         for frame in frames:
-            detections = [d for d in detector.detect(frame) if not d.is_person]
-            if detections:
+            found = detector.detect(frame)
+            things = [d for d in found if not d.is_person]
+            # every person word ("man", "child") is one class, so one person's detections join
+            people_here = (
+                [replace(d, class_name=PERSON_CLASS) for d in found if d.is_person] if people else []
+            )
+            if things or people_here:
                 depth, rgb, pose = dataset.depth(frame), dataset.rgb(frame), dataset.poses[frame]
-                observed = []
-                for det in detections:
-                    # A background class is one node whatever its parts, so no cluster is
-                    # singled out (and DBSCAN over a whole floor would dominate the build).
-                    bg = _is_background(det.class_name, background_classes)
-                    points, colors, _ = mask_cloud(
-                        det.mask, depth, rgb, K, pose, voxel=voxel, stride=stride, eps=eps,
-                        min_points=dbscan_min_points, denoise=not bg,
-                    )  # fmt: skip
-                    if len(points) >= min_points:
-                        observed.append((det, points, colors))
-                # Match the whole frame against the map as it stood before it (as ConceptGraphs).
-                is_bg = [_is_background(det.class_name, background_classes) for det, _, _ in observed]
-                matches = [
-                    None if bg else _best_node(nodes, det.class_name, pts, voxel, match_overlap)
-                    for (det, pts, _), bg in zip(observed, is_bg, strict=True)
-                ]
-                for (det, points, colors), match, bg in zip(observed, matches, is_bg, strict=True):
-                    if bg:
-                        match = background.get(det.class_name)
-                    if match is None:
-                        nodes.append(_Node(det.class_name, points, colors, {frame}, 1, float(det.confidence)))
-                        if bg:
-                            background[det.class_name] = len(nodes) - 1
-                        continue
-                    node = nodes[match]
-                    node.absorb(points, colors, voxel, lazy=bg)
-                    node.frames.add(frame)
-                    node.n_detections += 1
-                    node.confidence = max(node.confidence, float(det.confidence))
+                if things:
+                    fuse(objects, frame, things, depth, rgb, pose)
+                if people_here:
+                    fuse(persons, frame, people_here, depth, rgb, pose)
             if tick:
-                tick(len(nodes))
-    for node in nodes:
-        node.flush(voxel)
-    nodes = _merge_pass(nodes, voxel, merge_overlap, background_classes, eps if join_fragments else None)
-    nodes = [n for n in nodes if len(n.points) >= min_points and n.n_detections >= min_detections]
-    return _write(dataset, detector, nodes, Path(out), voxel)
+                tick(len(objects.nodes))
+    return _write(dataset, detector, finish(objects.nodes), finish(persons.nodes), Path(out), voxel)
 
 
 def _best_node(
@@ -241,36 +269,43 @@ def _merge_pass(
         nodes = [n for n in nodes if len(n.points)]
 
 
-def _write(dataset, detector, nodes: list[_Node], out: Path, voxel: float) -> ObjectMap:
+def _write(dataset, detector, nodes: list[_Node], people: list[_Node], out: Path, voxel: float) -> ObjectMap:
+    # One id counter and one instance numbering over objects then people: no id or instance
+    # value is shared, and the objects' are what they would be without people.
     counters: dict[str, int] = {}
-    map_nodes = []
-    for index, node in enumerate(nodes, start=1):
-        stem = node_id_stem(node.class_name)
-        counters[stem] = counters.get(stem, 0) + 1
-        node_id = f"{stem}_{counters[stem]}"
-        rel = MAP_CLOUDS.format(node_id=node_id)
-        cloud = np.zeros(len(node.points), CLOUD_DTYPE)
-        cloud["x"], cloud["y"], cloud["z"] = node.points.T.astype(np.float32)
-        rgb = np.clip(np.rint(node.colors), 0, 255).astype(np.uint8)
-        cloud["red"], cloud["green"], cloud["blue"] = rgb.T
-        cloud["instance"] = min(index, 65535)
-        atomic_write_bytes(out.parent / rel, encode_ply(cloud))
-        map_nodes.append(
-            MapNode(
-                id=node_id, class_name=node.class_name, box=aabb(node.points), point_cloud=rel,
-                n_points=len(node.points), n_detections=node.n_detections, frames=sorted(node.frames),
-                confidence=round(min(max(node.confidence, 0.0), 1.0), 4),
-            )
-        )  # fmt: skip
+    map_nodes = [_write_node(node, index, counters, out) for index, node in enumerate(nodes, start=1)]
+    map_people = [
+        _write_node(node, index, counters, out) for index, node in enumerate(people, start=len(nodes) + 1)
+    ]
     result = ObjectMap(
         scene_id=dataset.scene_id,
         source="fused",
         detections=getattr(detector, "name", type(detector).__name__),
         voxel_size=voxel,
         nodes=map_nodes,
+        people=map_people,
     )
     result.save(out)
     return result
+
+
+def _write_node(node: _Node, index: int, counters: dict[str, int], out: Path) -> MapNode:
+    """Write the node's cloud under map_clouds/ and return its entry, id `<class stem>_<n>`."""
+    stem = node_id_stem(node.class_name)
+    counters[stem] = counters.get(stem, 0) + 1
+    node_id = f"{stem}_{counters[stem]}"
+    rel = MAP_CLOUDS.format(node_id=node_id)
+    cloud = np.zeros(len(node.points), CLOUD_DTYPE)
+    cloud["x"], cloud["y"], cloud["z"] = node.points.T.astype(np.float32)
+    rgb = np.clip(np.rint(node.colors), 0, 255).astype(np.uint8)
+    cloud["red"], cloud["green"], cloud["blue"] = rgb.T
+    cloud["instance"] = min(index, 65535)
+    atomic_write_bytes(out.parent / rel, encode_ply(cloud))
+    return MapNode(
+        id=node_id, class_name=node.class_name, box=aabb(node.points), point_cloud=rel,
+        n_points=len(node.points), n_detections=node.n_detections, frames=sorted(node.frames),
+        confidence=round(min(max(node.confidence, 0.0), 1.0), 4),
+    )  # fmt: skip
 
 
 @contextmanager
@@ -352,8 +387,9 @@ class MapIndex:
 def summary_line(object_map: ObjectMap, seconds: float, frames: int) -> str:
     classes = len({n.class_name for n in object_map.nodes})
     per_frame = seconds / max(frames, 1)
+    people = f", {len(object_map.people)} people" if object_map.people else ""
     return (
-        f"map: {len(object_map.nodes)} nodes, {classes} classes, {frames} frames in {seconds:.2f} s "
+        f"map: {len(object_map.nodes)} nodes, {classes} classes{people}, {frames} frames in {seconds:.2f} s "
         f"({per_frame:.3f} s/frame)"
     )
 
