@@ -8,8 +8,10 @@ never shown to annotators.
 
 A capture (`s3dsg data import`) has neither: its entities come from a graph of it (`graph=`, a
 `pipeline run`'s `graph.json`: the fused object map's nodes plus the people the run
-reconstructed, all in the capture's world), and its backdrop is fused from its own RGB-D frames
-(`annotate.reconstruction`: a TSDF mesh, or a voxel cloud). Labels then name the graph's node ids.
+reconstructed; or a `pipeline map --people`'s `map.json`: its nodes plus the people fused from
+person detections, before any method ran; all in the capture's world), and its backdrop is fused
+from its own RGB-D frames (`annotate.reconstruction`: a TSDF mesh, or a voxel cloud). Labels then
+name the graph's (or map's) node ids.
 
 `backdrop` picks what is drawn behind the entities: "cloud" (the ground-truth cloud, else one
 fused from the frames), "tsdf" (a TSDF mesh of the frames, even where a ground-truth cloud
@@ -34,6 +36,7 @@ from s3dsg.entities import EntityId
 from s3dsg.errors import InputError
 from s3dsg.geometry import Box3D, Vec3
 from s3dsg.io import read_model
+from s3dsg.objectmap import ObjectMap, read_graph_or_map
 from s3dsg.ply import read_ply
 from s3dsg.relations import Relation, RelationKind, RelationshipsFile, relation_kind
 from s3dsg.scene import SceneRecord
@@ -190,15 +193,17 @@ def _scene_from_folder(root: Path, with_points: bool) -> AnnotationScene:
 
 
 def _scene_from_graph(root: Path, path: Path, with_points: bool) -> AnnotationScene:
-    from s3dsg.graph import SocialSceneGraph
-
-    if not path.is_file():
-        raise InputError(f"{path}: no such graph file (a `pipeline run` folder's graph.json)")
-    try:
-        graph = SocialSceneGraph.load(path)
-    except (ValueError, OSError) as exc:
-        raise InputError(f"{path}: not a scene graph ({' '.join(str(exc).split())[:160]})") from None
-    entities = entities_from_graph(graph)
+    """Entities from a run's graph.json or a map.json with people (told apart by content)."""
+    graph = read_graph_or_map(path)
+    if isinstance(graph, ObjectMap):
+        if not graph.people:
+            raise InputError(
+                f"{path}: an object map without people: build it with `s3dsg pipeline map --people`, "
+                "or give a `pipeline run`'s graph.json"
+            )
+        entities = entities_from_map(graph)
+    else:
+        entities = entities_from_graph(graph)
     if not any(e.human for e in entities):
         raise InputError(f"{path}: the graph has no people to annotate")
     scene = AnnotationScene(graph.scene_id, root, entities)
@@ -231,6 +236,25 @@ def entities_from_graph(graph) -> list[SceneEntity]:
     return out
 
 
+def entities_from_map(object_map: ObjectMap) -> list[SceneEntity]:
+    """An object map's nodes (point: the box centre) and people (point: a head, by the rule
+    for scanned people: see `scan_head`), by its node ids."""
+    out = [
+        SceneEntity(id=n.id, class_name=n.class_name, human=False, box=n.box, point=n.box.center)
+        for n in object_map.nodes
+    ]
+    for p in object_map.people:
+        head = scan_head(p.box, p.box.center[2] + p.box.extent[2] / 2)
+        out.append(SceneEntity(id=p.id, class_name=p.class_name, human=True, box=p.box, point=head))
+    return out
+
+
+def scan_head(box: Box3D, top: float) -> Vec3:
+    """Where the head of a person seen only as points is: above the centre of their axis-aligned
+    box, `HEAD_BELOW_TOP` under the top of their points."""
+    return (*box.center[:2], top - HEAD_BELOW_TOP)
+
+
 def _read_cloud(root: Path) -> np.ndarray | None:
     return read_ply(root / SCENE_CLOUD) if (root / SCENE_CLOUD).is_file() else None
 
@@ -258,7 +282,7 @@ def entities_from_points(root: Path, table: InstanceTable, cloud: np.ndarray | N
         lower, upper = points.min(axis=0), points.max(axis=0)
         box = Box3D.from_bounds(tuple(map(float, lower)), tuple(map(float, upper)))
         human = entry.kind == "human"
-        point = (*box.center[:2], float(upper[2]) - HEAD_BELOW_TOP) if human else box.center
+        point = scan_head(box, float(upper[2])) if human else box.center
         out.append(
             SceneEntity(
                 id=entry.entity_id,

@@ -72,8 +72,9 @@ def add_annotators(db: Path, names: tuple[str, ...], tokens_out: Path | None) ->
     "--map",
     "graph",
     type=click.Path(path_type=Path, dir_okay=False),
-    help="Entities from this graph.json (a `pipeline run` on DATASET: its map's nodes and people) instead of "
-    "the dataset's ground truth; for captures. The backdrop is then made from DATASET's RGB-D.",
+    help="Entities from this graph.json (a `pipeline run` on DATASET: its map's nodes and people) or "
+    "map.json (`pipeline map --people` on DATASET: its nodes and the people fused from person detections) "
+    "instead of the dataset's ground truth; for captures. The backdrop is then made from DATASET's RGB-D.",
 )
 @click.option(
     "--backdrop",
@@ -201,7 +202,8 @@ def export_labels(db: Path, out: Path, fmt: str | None, audit: bool) -> None:
     "--map",
     "graph",
     type=click.Path(path_type=Path, dir_okay=False),
-    help="Entities from this graph.json, as `serve --map` shows them (a capture).",
+    help="Entities from this graph.json or map.json (`pipeline map --people`), as `serve --map` shows "
+    "them (a capture).",
 )
 @click.option(
     "--truth",

@@ -15,7 +15,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_serializer
 from s3dsg.entities import EntityId
 from s3dsg.errors import InputError
 from s3dsg.geometry import Box3D
-from s3dsg.io import read_model, write_model
+from s3dsg.graph import SocialSceneGraph
+from s3dsg.io import read_json, read_model, write_model
 from s3dsg.schema import Versioned
 
 MAP_CLOUDS = "map_clouds/{node_id}.ply"  # beside map.json
@@ -71,3 +72,30 @@ def node_cloud(map_path: str | Path, node: MapNode) -> np.ndarray:
     except (OSError, ValueError) as exc:
         raise InputError(f"{path}: unreadable node cloud: {exc}") from None
     return np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1).astype(np.float64)
+
+
+def read_graph_or_map(path: str | Path) -> SocialSceneGraph | ObjectMap:
+    """A `pipeline run`'s graph.json or a `pipeline map`'s map.json, told apart by their fields
+    (a map has `nodes` and `voxel_size`, a graph `objects` and `humans`); anything else is one
+    InputError line."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(
+            f"{path}: no such graph file (a `pipeline run`'s graph.json or a `pipeline map`'s map.json)"
+        )
+    data = read_json(path)
+    fields = set(data) if isinstance(data, dict) else set()
+    if {"nodes", "voxel_size"} <= fields:
+        return read_model(path, ObjectMap)
+    if fields & {"objects", "humans"}:
+        return read_model(path, SocialSceneGraph)
+    raise InputError(
+        f"{path}: neither a scene graph (a `pipeline run`'s graph.json: objects, humans) nor an object map "
+        "(a `pipeline map`'s map.json: nodes, voxel_size)"
+    )
+
+
+def map_clouds(map_path: str | Path, object_map: ObjectMap) -> dict[str, Path]:
+    """Entity id -> point cloud of a map's nodes and people."""
+    folder = Path(map_path).parent
+    return {n.id: folder / n.point_cloud for n in (*object_map.nodes, *object_map.people)}

@@ -235,26 +235,31 @@ def test_oracle_detections_on_a_capture_say_so(scene, tmp_path, capsys) -> None:
     shutil.rmtree(out)
 
 
+def coco_capture(scene: Fixture, where: Path, capsys) -> tuple[Path, list]:
+    """A ScanNet capture of the fixture in the fixture's own world (noise, no drift), imported
+    to `where`/capture, and the flags of a run on it from COCO detections (the renderer's masks)
+    and head files."""
+    from synth.exports.coco import export_coco
+
+    export_coco(scene.root, where / "coco")
+    doc = json.loads((where / "coco" / "annotations.json").read_text())
+    for image in doc["images"]:
+        image["file_name"] = f"frames/rgb/{image['frame']:06d}.jpg"
+    (where / "detections.json").write_text(json.dumps(doc))
+    write_scannet(scene, where / "sn", np.random.default_rng(0), source=np.eye(4))
+    capture = where / "capture"
+    flags = ["--out", capture, "--scene-id", "fixture_room"]
+    code, _, err = cli(["data", "import", "scannet", where / "sn", *flags], capsys)
+    assert code == 0, err
+    return capture, ["--detections", "coco", "--detections-file", where / "detections.json",
+                     "--heads", "file", "--heads-dir", scene.root / "frames" / "heads"]  # fmt: skip
+
+
 def test_a_capture_maps_runs_and_scores_as_the_scene_read_directly(scene, tmp_path, capsys) -> None:
     """A ScanNet capture of the fixture in its own world (noise, no drift): mapped and run from COCO
     detections (the renderer's masks) and head files, it gives the direct run's relations and score."""
-    from synth.exports.coco import export_coco
-
-    export_coco(scene.root, tmp_path / "coco")
-    doc = json.loads((tmp_path / "coco" / "annotations.json").read_text())
-    for image in doc["images"]:
-        image["file_name"] = f"frames/rgb/{image['frame']:06d}.jpg"
-    (tmp_path / "detections.json").write_text(json.dumps(doc))
-    write_scannet(scene, tmp_path / "sn", np.random.default_rng(0), source=np.eye(4))
-    capture = tmp_path / "capture"
-    flags = ["--out", capture, "--scene-id", "fixture_room"]
-    code, _, err = cli(["data", "import", "scannet", tmp_path / "sn", *flags], capsys)
-    assert code == 0, err
-    inputs = {
-        "direct": (scene.root, []),
-        "capture": (capture, ["--detections", "coco", "--detections-file", tmp_path / "detections.json",
-                              "--heads", "file", "--heads-dir", scene.root / "frames" / "heads"]),
-    }  # fmt: skip
+    capture, run_flags = coco_capture(scene, tmp_path, capsys)
+    inputs = {"direct": (scene.root, []), "capture": (capture, run_flags)}
     scores = {}
     for name, (dataset, flags) in inputs.items():
         run = tmp_path / f"run_{name}"
@@ -320,6 +325,104 @@ def test_a_capture_maps_runs_and_scores_as_the_scene_read_directly(scene, tmp_pa
     no_graph = ["--gt", capture, "--relationships", agreed]
     code, _, err = cli(["pipeline", "evaluate", tmp_path / "run_capture", *no_graph], capsys)
     assert code == 2 and "no ground-truth entity clouds" in err, err  # a capture has none of its own
+
+
+def test_a_capture_annotated_from_its_map_with_people_scores_a_run(
+    scene, tmp_path, capsys, monkeypatch
+) -> None:
+    """The map-first route: `pipeline map --people` on the capture (no method run yet) gives the
+    annotator's entities, people included; simulated annotators' labels on them score a run later
+    made on the same map, with the map's clouds as the ground-truth entities."""
+    from dataset_fixture import BOXES
+
+    from annotate import app as annotate_app
+    from s3dsg.objectmap import ObjectMap, node_cloud
+
+    capture, run_flags = coco_capture(scene, tmp_path, capsys)
+    detect = run_flags[:4]
+    maps = {}
+    for name, extra in (("plain", []), ("people", ["--people"])):
+        out = tmp_path / f"map_{name}" / "map.json"
+        code, stdout, err = cli(["pipeline", "map", capture, *detect, "--no-progress", "--out", out, *extra],
+                                capsys)  # fmt: skip
+        assert code == 0, err
+        maps[name] = out
+    assert "1 people" in stdout
+    plain, mapped = ObjectMap.load(maps["plain"]), ObjectMap.load(maps["people"])
+    # The flag adds people and leaves the nodes and their clouds as they were.
+    assert mapped.nodes == plain.nodes and plain.people == []
+    for node in plain.nodes:
+        assert (maps["people"].parent / node.point_cloud).read_bytes() == (
+            maps["plain"].parent / node.point_cloud
+        ).read_bytes()
+    assert [p.id for p in mapped.people] == ["person_1"]
+    person = next(b for b in BOXES if b.kind == "human")
+    points = node_cloud(maps["people"], mapped.people[0])
+    lo, hi = np.array(person.lower) - 0.05, np.array(person.upper) + 0.05
+    assert len(points) > 100 and np.all((points >= lo) & (points <= hi), axis=1).mean() > 0.95
+
+    # serve and simulate --map map.json: the map's objects and its person, the head under the top.
+    db = tmp_path / "labels.db"
+    assert cli(["annotate", "add-annotators", "ann_1", "--db", db], capsys)[0] == 0
+    served = []
+
+    class Server:
+        url = "http://127.0.0.1:0"
+
+        def run_until_interrupted(self, ready) -> None:
+            ready()
+
+    def fake_serve(scene_shown, store, **_):
+        served.append(scene_shown)
+        return Server()
+
+    monkeypatch.setattr(annotate_app, "serve_annotator", fake_serve)
+    code, stdout, err = cli(["annotate", "serve", capture, "--db", db, "--map", maps["people"],
+                             "--backdrop-cache", tmp_path / "backdrops"], capsys)  # fmt: skip
+    assert code == 0, err
+    assert "annotating fixture_room (1 person)" in stdout
+    (shown,) = served
+    assert [e.id for e in shown.humans] == ["person_1"]
+    assert {e.id for e in shown.entities if not e.human} == {n.id for n in plain.nodes}
+    head = shown.entity("person_1").point
+    box = mapped.people[0].box
+    assert head == pytest.approx((*box.center[:2], box.center[2] + box.extent[2] / 2 - 0.12))
+    assert abs(head[2] - 1.15) < 0.05  # the fixture person's true head height
+    truth = scene.root / "relationships.json"
+    sim = tmp_path / "sim.db"
+    code, _, err = cli(["annotate", "simulate", capture, "--db", sim, "--seed", "1", "--map", maps["people"],
+                        "--truth", truth], capsys)  # fmt: skip
+    assert code == 0, err
+    agreed = tmp_path / "agreed.json"
+    assert cli(["annotate", "aggregate", "--db", sim, "--out", agreed], capsys)[0] == 0
+    agreed_relations = json.loads(agreed.read_text())["relationships"]
+    assert {(r["subject"], r["frame"], r["object"]) for r in agreed_relations} == {
+        ("person_1", "SIT", "sofa_1"), ("person_1", "SEE", "table_1")}  # fmt: skip
+
+    # A run on the same map, scored against that annotation with the map's clouds as the entities.
+    run = tmp_path / "run"
+    code, _, err = cli(["pipeline", "run", capture, "--map", maps["people"], "--out", run, "--quiet",
+                        *run_flags], capsys)  # fmt: skip
+    assert code == 0, err
+    flags = ["--gt", capture, "--relationships", agreed, "--out", tmp_path / "report"]
+    code, stdout, err = cli(["pipeline", "evaluate", run, *flags, "--gt-graph", maps["people"]], capsys)
+    assert code == 0, err
+    assert "(1 TP, 0 FP, 1 FN" in stdout  # the run found SIT sofa, not SEE table
+
+    # A map without people, and a file that is neither a graph nor a map: one line each, exit 2,
+    # nothing written.
+    neither = capture / "manifest.json"
+    for bad, says in ((maps["plain"], "pipeline map --people"), (neither, "neither a scene graph")):
+        fresh = tmp_path / f"fresh_{bad.parent.name}.db"
+        for args in (
+            ["annotate", "serve", capture, "--db", db, "--map", bad],
+            ["annotate", "simulate", capture, "--db", fresh, "--seed", "1", "--map", bad],
+            ["pipeline", "evaluate", run, *flags[:4], "--gt-graph", bad, "--out", tmp_path / "bad_report"],
+        ):
+            code, _, err = cli(args, capsys)
+            assert code == 2 and err.count("\n") == 1 and says in err and str(bad) in err, (args, err)
+        assert not fresh.exists() and not (tmp_path / "bad_report").exists()
+    assert len(served) == 1
 
 
 def test_scannet_lost_tracking_and_a_larger_colour_image(scene, tmp_path, capsys) -> None:

@@ -54,8 +54,8 @@ IOU = click.option(
     "gt_graphs",
     multiple=True,
     type=click.Path(path_type=Path, dir_okay=False),
-    help="The graph.json an annotation of a capture was made on (`annotate serve --map`): its nodes' "
-    "clouds are the ground-truth entities (one per RUN, or one for all).",
+    help="The graph.json or map.json an annotation of a capture was made on (`annotate serve --map`): "
+    "its nodes' (and a map's people's) clouds are the ground-truth entities (one per RUN, or one for all).",
 )
 @click.option(
     "--out", type=click.Path(path_type=Path, file_okay=False), help="Report folder [default: RUN/report]."

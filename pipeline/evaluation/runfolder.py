@@ -196,14 +196,19 @@ def instance_clouds(root: str | Path, ids: list[str] | None = None) -> dict[str,
 
 
 def graph_clouds(graph_path: str | Path) -> dict[str, Path]:
-    """Node id -> point cloud of a graph.json (paths relative to its folder)."""
-    from s3dsg.graph import SocialSceneGraph
+    """Entity id -> point cloud of a graph.json's nodes, or of a map.json's nodes and people (an
+    annotation made on the map, `pipeline map --people`); paths relative to the file's folder."""
+    from s3dsg.objectmap import ObjectMap, map_clouds, read_graph_or_map
 
     graph_path = Path(graph_path)
-    try:
-        graph = SocialSceneGraph.load(graph_path)
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{graph_path}: not a scene graph ({' '.join(str(exc).split())[:160]})") from None
+    graph = read_graph_or_map(graph_path)
+    if isinstance(graph, ObjectMap):
+        if not graph.people:  # an annotation names people: it was made on a map with them
+            raise InputError(
+                f"{graph_path}: an object map without people: an annotation is made on one built with "
+                "`s3dsg pipeline map --people`, or on a `pipeline run`'s graph.json"
+            )
+        return map_clouds(graph_path, graph)
     missing = [n.id for n in graph.nodes() if not n.point_cloud]
     if missing:
         raise InputError(f"{graph_path}: nodes without a point cloud: {', '.join(missing[:5])}")
