@@ -18,10 +18,10 @@ class ActionQueue:
     pool (32 threads) lets thirty tabs' actions time-slice, so every tab's reply waited for
     nearly every other tab's action, and viser's event loop, which sends the replies, waited
     for the GIL behind them. In arrival order each reply leaves as its action ends (thirty
-    annotators adding at the same instant: the first reply in about 20 ms instead of all of
-    them at about 110 ms; docs/annotate.md). The cost: an action that waits blocks the ones
-    behind it, so nothing slow is queued here (logging in hashes a token for about 50 ms and
-    stays on viser's pool).
+    annotators adding at the same instant: the first reply after 11-28 ms, then one every ~4 ms,
+    instead of nearly all at the burst's end; docs/annotate.md). The cost: an action that waits
+    blocks the ones behind it, so nothing slow is queued here (logging in hashes a token for
+    about 50 ms and stays on viser's pool).
     """
 
     def __init__(self) -> None:
