@@ -1,7 +1,7 @@
 """Round trip of adding a relation in the browser annotator, with nine annotators connected at once.
 
 Run: .venv/bin/python bench/annotate_bench.py [--clients 9] [--adds 12] [--playing 3] [--think-ms 0]
-     [--spread] [--target-ms 100]
+     [--spread] [--target-ms 100] [--split-cores]
 
 The lab's cases (issue 19): `--clients 9` (back to back, target 50 ms) and `--clients 30
 --think-ms 1000` (each annotator adding once a second, target 100 ms). All clients start
@@ -18,8 +18,10 @@ looked up in the database (annotator, person, target, phrase): nothing may be lo
 exit status is 1 if anything is or the p95 misses the target. The server's CPU time over the
 adds (`/proc`, every thread of its process) is printed per add. `--playing` clients play the
 robot's video (5 fps image updates) meanwhile. By default every client adds back to back,
-far faster than people do. The scene is synthetic: a 9 x 7 m room with 5 people, 16 objects,
-250k points and a 300-frame 640x480 video.
+far faster than people do. The clients run on the server's machine; `--split-cores` gives the
+server a CPU of its own and the clients the others, as browsers on machines of their own would.
+The scene is synthetic: a 9 x 7 m room with 5 people, 16 objects, 250k points and a 300-frame
+640x480 video.
 """
 
 from __future__ import annotations
@@ -180,6 +182,16 @@ async def run_clients(url: str, tokens: dict[str, str], people: list[str], targe
     return [ms for times in per_client for ms in times]
 
 
+def split_cores(server_pid: int) -> None:
+    """The server's process (all its threads) on CPU 0, this one (the clients) on the rest."""
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        sys.exit("--split-cores needs at least two CPUs")
+    for tid in os.listdir(f"/proc/{server_pid}/task"):  # threads started later inherit it
+        os.sched_setaffinity(int(tid), {cpus[0]})
+    os.sched_setaffinity(0, set(cpus[1:]))
+
+
 def process_cpu_seconds(pid: int) -> float:
     """User + system CPU time of process `pid`, all its threads (Linux `/proc`; 0 elsewhere)."""
     try:
@@ -219,6 +231,12 @@ def main() -> None:
     parser.add_argument("--target-ms", type=float, default=100.0, help="the p95 to meet")
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--mark-start", metavar="FILE", help="write the server's pid here as the adds start")
+    parser.add_argument(
+        "--split-cores",
+        action="store_true",
+        help="run the server on the first CPU and the clients on the others (Linux), as when the "
+        "browsers are on machines of their own",
+    )
     parser.add_argument("--serve", nargs=3, metavar=("ROOT", "DB", "PORT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serve:
@@ -247,6 +265,8 @@ def main() -> None:
             str(args.frames),
         ]
         server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+        if args.split_cores:
+            split_cores(server.pid)
         try:
             _wait_for_port(port)
             people = [e.id for e in scene.humans]
@@ -262,7 +282,7 @@ def main() -> None:
         saved = {(lab.annotator, lab.subject, lab.object, lab.phrase) for lab in store.all_labels()}
     times.sort()
     p50, p95 = statistics.median(times), times[max(0, int(np.ceil(0.95 * len(times))) - 1)]
-    print(f"machine: {machine()}")
+    print(f"machine: {machine()}" + ("; server on CPU 0, clients on the others" if args.split_cores else ""))
     pause = f"{args.think_ms:.0f} ms apart" if args.think_ms else "back to back"
     pause += ", starts spread over the pause" if args.spread and args.think_ms else ""
     playing = min(args.playing, args.clients)
