@@ -255,6 +255,21 @@ def coco_capture(scene: Fixture, where: Path, capsys) -> tuple[Path, list]:
                      "--heads", "file", "--heads-dir", scene.root / "frames" / "heads"]  # fmt: skip
 
 
+def simulate_and_aggregate(capture: Path, map_file: Path, scene: Fixture, tmp_path: Path, capsys) -> Path:
+    """Simulated annotators label `capture` against `map_file`'s entities (the fixture's truth names
+    the same ids); their aggregate, which must hold the fixture's two relations, is returned."""
+    sim = tmp_path / "sim.db"
+    code, _, err = cli(["annotate", "simulate", capture, "--db", sim, "--seed", "1", "--map", map_file,
+                        "--truth", scene.root / "relationships.json"], capsys)  # fmt: skip
+    assert code == 0, err
+    agreed = tmp_path / "agreed.json"
+    assert cli(["annotate", "aggregate", "--db", sim, "--out", agreed], capsys)[0] == 0
+    agreed_relations = json.loads(agreed.read_text())["relationships"]
+    assert {(r["subject"], r["frame"], r["object"]) for r in agreed_relations} == {
+        ("person_1", "SIT", "sofa_1"), ("person_1", "SEE", "table_1")}  # fmt: skip
+    return agreed
+
+
 def test_a_capture_maps_runs_and_scores_as_the_scene_read_directly(scene, tmp_path, capsys) -> None:
     """A ScanNet capture of the fixture in its own world (noise, no drift): mapped and run from COCO
     detections (the renderer's masks) and head files, it gives the direct run's relations and score."""
@@ -298,17 +313,8 @@ def test_a_capture_maps_runs_and_scores_as_the_scene_read_directly(scene, tmp_pa
     # Simulated annotators label the capture against the graph's nodes (the fixture's truth names
     # the same ids: the map names its nodes by class as the fixture does), the labels are
     # aggregated, and the run is scored against that annotation with the graph's clouds as entities.
-    truth = scene.root / "relationships.json"
     assert {"person_1", "sofa_1", "table_1"} <= {n.id for n in graph.nodes()}
-    sim = tmp_path / "sim.db"
-    code, _, err = cli(["annotate", "simulate", capture, "--db", sim, "--seed", "1", "--map", graph_file,
-                        "--truth", truth], capsys)  # fmt: skip
-    assert code == 0, err
-    agreed = tmp_path / "agreed.json"
-    assert cli(["annotate", "aggregate", "--db", sim, "--out", agreed], capsys)[0] == 0
-    agreed_relations = json.loads(agreed.read_text())["relationships"]
-    assert {(r["subject"], r["frame"], r["object"]) for r in agreed_relations} == {
-        ("person_1", "SIT", "sofa_1"), ("person_1", "SEE", "table_1")}  # fmt: skip
+    agreed = simulate_and_aggregate(capture, graph_file, scene, tmp_path, capsys)
     flags = [
         "--gt",
         capture,
@@ -388,16 +394,7 @@ def test_a_capture_annotated_from_its_map_with_people_scores_a_run(
     box = mapped.people[0].box
     assert head == pytest.approx((*box.center[:2], box.center[2] + box.extent[2] / 2 - 0.12))
     assert abs(head[2] - 1.15) < 0.05  # the fixture person's true head height
-    truth = scene.root / "relationships.json"
-    sim = tmp_path / "sim.db"
-    code, _, err = cli(["annotate", "simulate", capture, "--db", sim, "--seed", "1", "--map", maps["people"],
-                        "--truth", truth], capsys)  # fmt: skip
-    assert code == 0, err
-    agreed = tmp_path / "agreed.json"
-    assert cli(["annotate", "aggregate", "--db", sim, "--out", agreed], capsys)[0] == 0
-    agreed_relations = json.loads(agreed.read_text())["relationships"]
-    assert {(r["subject"], r["frame"], r["object"]) for r in agreed_relations} == {
-        ("person_1", "SIT", "sofa_1"), ("person_1", "SEE", "table_1")}  # fmt: skip
+    agreed = simulate_and_aggregate(capture, maps["people"], scene, tmp_path, capsys)
 
     # A run on the same map, scored against that annotation with the map's clouds as the entities.
     run = tmp_path / "run"
