@@ -38,6 +38,16 @@ class Actions(Protocol):
 Run = Callable[..., None]  # queues an action: `ActionQueue.submit`
 
 
+def queued(run: Run, fn: Callable[[], Any]) -> Callable[[Any], Any]:
+    """A click or command callback that queues `fn` with `run` (a coroutine: viser awaits it on
+    its event loop, which only queues the action; a plain function would go to viser's pool)."""
+
+    async def queue(_event) -> None:
+        run(fn)
+
+    return queue
+
+
 def wire(page: Page, act: Actions, choice: Choice, labels: LabelList, video: bool, run: Run) -> None:
     """Connect inputs to actions, queued with `run`; our own updates (event.client None) are ignored.
 
@@ -53,10 +63,7 @@ def wire(page: Page, act: Actions, choice: Choice, labels: LabelList, video: boo
         handle.on_update(queue)
 
     def on_click(handle, fn: Callable[[], Any]) -> None:
-        async def queue(_event) -> None:
-            run(fn)
-
-        handle.on_click(queue)
+        handle.on_click(queued(run, fn))
 
     page.login_button.on_click(lambda _event: act.login())  # not queued: its token check takes ~50 ms
     on_click(page.logout, act.logout)
@@ -101,14 +108,8 @@ class Shortcuts:
             if not self.video and text.is_video_command(label):
                 continue
             command = self.client.gui.add_command(label, description=what, hotkey=key, modifier=modifier)
-            command.on_trigger(self._queue(self.do[label]))
+            command.on_trigger(queued(self.run, self.do[label]))
             self._commands.append(command)
-
-    def _queue(self, fn: Callable[[], Any]) -> Callable[[Any], Any]:
-        async def queue(_event) -> None:
-            self.run(fn)
-
-        return queue
 
     def remove(self) -> None:
         for command in self._commands:
