@@ -83,3 +83,28 @@ def test_the_pages_choices_run_on_the_queue(tmp_path: Path) -> None:
         loop.run(client.close())
         loop.stop()
         server.stop()
+
+
+def test_a_palette_command_runs_on_the_queue(tmp_path: Path) -> None:
+    """A shortcut triggered from the command palette goes through the same queue as a click."""
+    server, _store, tokens = serve_fixture_scene(tmp_path)
+    loop = BackgroundLoop()
+    client = ProbeClient(server.url)
+    try:
+        loop.run(client.connect())
+        wait_until(lambda: server.sessions)
+        session = next(iter(server.sessions.values()))
+        wait_until(session.ready.is_set)
+        assert session.login("alice", tokens["alice"])
+        calls: list[str] = []
+        session.shortcuts.do["Undo"] = lambda: calls.append(threading.current_thread().name)
+        session.shortcuts.remove()  # the commands take their callbacks when they are made
+        session.shortcuts.add()
+        command = next(c for c in session.shortcuts._commands if c.label == "Undo")
+        loop.run(client.send(type="CommandTriggerMessage", uuid=command._impl.uuid))
+        wait_until(lambda: calls)
+        assert calls[0].startswith("annotate-actions")
+    finally:
+        loop.run(client.close())
+        loop.stop()
+        server.stop()
