@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from s3dsg.entities import EntityId, HumanNode, ObjectNode
 from s3dsg.geometry import Matrix4, UnitVec3, Vec3
 from s3dsg.graph import SocialSceneGraph
-from s3dsg.relations import Relation, RelationshipsFile
+from s3dsg.relations import Relation, RelationshipsFile, SpatialRelation
 from s3dsg.schema import Versioned
 
 AssetCategory = Literal["structure", "furniture", "appliance", "small_object"]
@@ -112,6 +112,11 @@ class SceneRecord(Versioned):
     objects: list[SceneObject] = Field(default_factory=list)
     humans: list[ScenePerson] = Field(default_factory=list)
     relationships: list[Relation] = Field(default_factory=list)
+    spatial_relations: list[SpatialRelation] = Field(
+        default_factory=list,
+        description="what rests on, hangs on or is held by what (3DSSG's support edges): "
+        "predicates `on`, `hanging on`, `held by`",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> SceneRecord:
@@ -130,6 +135,7 @@ class SceneRecord(Versioned):
             scene_id=self.scene_id,
             objects=[ObjectNode(**o.model_dump(include=set(ObjectNode.model_fields))) for o in self.objects],
             humans=[HumanNode(**h.model_dump(include=set(HumanNode.model_fields))) for h in self.humans],
+            spatial_edges=self.spatial_relations,
             activity_edges=self.relationships,
         )
 

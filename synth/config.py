@@ -29,6 +29,12 @@ class HomeConfig(_Section):
     rooms: list[RoomType] = Field(min_length=1, max_length=8)
     ceiling_height_m: float = Field(default=2.6, ge=2.2, le=4.0)
     wall_thickness_m: float = Field(default=0.12, gt=0.0, le=0.5)
+    clutter: float = Field(
+        default=1.0,
+        ge=0.0,
+        le=4.0,
+        description="small-object density: scales every count of the clutter stage (0: none)",
+    )
 
 
 class PeopleConfig(_Section):

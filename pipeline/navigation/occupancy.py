@@ -219,11 +219,11 @@ def _fill_box(grid: OccupancyGrid, mask: np.ndarray, box: Box3D, grow: float = 0
     mask[i0[0] : i1[0] + 1, j0[0] : j1[0] + 1] |= inside
 
 
-def _blocks(obj, robot_height: float) -> bool:
-    """Furniture standing on the floor (not structure, not resting on another object) that
-    reaches down below the robot's height."""
+def _blocks(obj, robot_height: float, floors: frozenset[str] = frozenset()) -> bool:
+    """Furniture and things standing on the floor (not structure, not resting on another
+    object; `floors`: the floor entities' ids) that reach down below the robot's height."""
     return (
-        obj.parent is None
+        (obj.parent is None or obj.parent in floors)
         and obj.category != "structure"
         and obj.semantic_class not in NOT_BLOCKING
         and float(obj.box.corners()[:, 2].min()) <= robot_height
@@ -246,10 +246,11 @@ def from_scene(record: SceneRecord, config: OccupancyConfig | None = None) -> Oc
     things = np.zeros(shape, bool)
     for room in record.rooms:
         _fill_box(grid, floor, Box3D.from_bounds((*room.lower, -0.1), (*room.upper, 0.0)))
+    floors = frozenset(o.id for o in record.objects if o.semantic_class == "floor")
     for obj in record.objects:
         if obj.semantic_class == "wall":
             _fill_box(grid, walls, obj.box)
-        elif _blocks(obj, config.robot_height):
+        elif _blocks(obj, config.robot_height, floors):
             _fill_box(grid, things, obj.box)
     for door in (o for o in record.openings if o.kind == "door"):
         # The leaf stands open: its gap through the wall is floor. Thicker than any wall.

@@ -28,7 +28,9 @@ from s3dsg.io import describe_validation_error
 from s3dsg.scene import AnchorKind, AssetCategory
 from synth.assets.procedural import GENERATOR_PARAMS, GENERATORS
 
-Affordance = Literal["sittable", "lieable", "screen", "readable", "usable", "cookable", "support_surface"]
+Affordance = Literal[
+    "sittable", "lieable", "screen", "readable", "usable", "cookable", "support_surface", "graspable"
+]
 Placement = Literal["floor", "wall", "on_surface"]
 Size = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".usd", ".usda", ".usdc")

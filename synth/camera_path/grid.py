@@ -43,13 +43,14 @@ class Grid:
         g = cls(floor, walls, lo)
         for room in record.rooms:
             floor[g.box_cells(*room.lower, *room.upper)] = True
+        floors = {o.id for o in record.objects if o.semantic_class == "floor"}
         for obj in record.objects:
             fp = _footprint(obj)
             if obj.semantic_class == "wall":
                 walls[g.box_cells(*fp)] = True
             elif obj.category != "structure" and obj.semantic_class not in NOT_BLOCKING:
                 solid[g.box_cells(*fp)] = True
-                if obj.parent is None:
+                if obj.parent is None or obj.parent in floors:  # on the floor: in the way
                     blocked[g.box_cells(*fp)] = True
         for o in record.openings:
             if o.kind == "door":  # the doorway is floor, not wall

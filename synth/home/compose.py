@@ -14,6 +14,7 @@ import numpy as np
 
 from s3dsg.geometry import Box3D
 from s3dsg.mesh import Material, MeshData
+from s3dsg.relations import SpatialRelation
 from s3dsg.scene import IDENTITY4, Opening, Room, SceneObject, SceneRecord
 from synth.config import SynthConfig
 from synth.home.catalog import Catalog
@@ -25,7 +26,7 @@ from synth.layout.placement import Item, rounded, yaw_toward
 from synth.layout.structure import box_mesh, ceiling_mesh, floor_mesh, merge, wall_pieces
 from synth.layout.validate import check_no_overlaps, check_reachable
 
-STAGES = ("structure", "openings", "furniture", "materials", "people", "faces")
+STAGES = ("structure", "openings", "furniture", "materials", "people", "faces", "clutter")
 MAX_REDRAWS = 40
 HOME_REDRAW_STREAM = 6  # attempt k >= 1 of a seed's home: SeedSequence([seed, 6, k])
 
@@ -69,8 +70,9 @@ def compose(config: SynthConfig, seed: int, manifest=None, *, attempt: int = 0) 
     """Compose one home from `config` and `seed` (`attempt` k >= 1: the seed's k-th redraw);
     the same inputs give the same scene."""
     from synth.assets.textures import sample_palette
+    from synth.home.clutter_stage import place_clutter
     from synth.home.people_stage import populate
-    from synth.randomizers import body_shapes
+    from synth.randomizers import body_shapes, clutter_density
 
     rngs = stage_generators(seed, attempt)
     palette = sample_palette(rngs["materials"])
@@ -86,7 +88,19 @@ def compose(config: SynthConfig, seed: int, manifest=None, *, attempt: int = 0) 
         rngs["faces"],
         body_shapes(config.randomizers, seed),
     )
-    items = [*layout.home.items, *held]
+    clutter = place_clutter(
+        layout.home,
+        layout.rooms,
+        layout.openings,
+        structure,
+        people,
+        held,
+        clutter_density(config.randomizers, seed, config.home.clutter),
+        rngs["clutter"],
+        config.home.ceiling_height_m,
+        config.home.wall_thickness_m / 2,
+    )
+    items = [*layout.home.items, *held, *clutter.items]
     return assemble(config, seed, layout.rooms, layout.openings, structure, items, people)
 
 
@@ -252,6 +266,7 @@ def assemble(config, seed, rooms, openings, structure: Structure, items, people)
         geometry[item.entity_id] = list(item.geometry.parts)
         textures.update(item.geometry.textures)
         next_instance += 1
+    spatial = spatial_relations(items, {eid: semantic for eid, semantic, _, _ in structure.objects}, people)
     humans, relations = [], []
     for person in people:
         humans.append(person.record.model_copy(update={"instance_id": next_instance}))
@@ -269,8 +284,27 @@ def assemble(config, seed, rooms, openings, structure: Structure, items, people)
         objects=objects,
         humans=humans,
         relationships=relations,
+        spatial_relations=spatial,
     )
     return ComposedScene(record, geometry, textures, bodies)
+
+
+def spatial_relations(items, structure_classes: dict[str, str], people) -> list[SpatialRelation]:
+    """What each placed thing rests on (`on`), hangs on (`hanging on`, a wall) or is held by
+    (`held by`, a person), from its parent, as 3DSSG records support."""
+    people_ids = {p.record.id for p in people}
+    out = []
+    for item in items:
+        if item.parent is None:
+            continue
+        if item.parent in people_ids:
+            predicate = "held by"
+        elif structure_classes.get(item.parent) == "wall":
+            predicate = "hanging on"
+        else:
+            predicate = "on"
+        out.append(SpatialRelation(subject=item.entity_id, predicate=predicate, object=item.parent))
+    return out
 
 
 def unique_material_names(geometry: dict[str, list[MeshData]]) -> dict[str, list[MeshData]]:

@@ -28,6 +28,7 @@ from synth.randomizers.base import (
     stream,
 )
 from synth.randomizers.camera import CameraRandomizer
+from synth.randomizers.clutter import ClutterRandomizer
 from synth.randomizers.depth_noise import DepthNoise
 from synth.randomizers.lighting import LightingRandomizer, SceneLighting
 from synth.randomizers.materials import MaterialsRandomizer
@@ -43,6 +44,7 @@ RANDOMIZERS: dict[str, type[Randomizer]] = {
     "materials": MaterialsRandomizer,
     "people": PeopleRandomizer,
     "camera": CameraRandomizer,
+    "clutter": ClutterRandomizer,
     "depth_noise": DepthNoise,
     "rgb_noise": RgbNoise,
 }
@@ -61,6 +63,15 @@ def body_shapes(randomizers: list[Randomizer], seed: int) -> Callable[[dict], di
         return None
     rng = stream(seed, people.kind, SHAPE_KEY)
     return lambda phenotype: people.shape(phenotype, rng)
+
+
+def clutter_density(randomizers: list[Randomizer], seed: int, default: float) -> float:
+    """The clutter stage's density: the clutter randomizer's draw from its own stream
+    (`[seed, 5, crc32("clutter"), 2]`), or `default` (the config's `home.clutter`) without one."""
+    clutter = next((r for r in randomizers if isinstance(r, ClutterRandomizer)), None)
+    if clutter is None:
+        return default
+    return clutter.draw_density(stream(seed, clutter.kind, SHAPE_KEY))
 
 
 def randomize_scene(
@@ -165,6 +176,7 @@ __all__ = [
     "SceneLighting",
     "active_randomizers",
     "body_shapes",
+    "clutter_density",
     "frame_sensor",
     "randomize_camera",
     "randomize_scene",

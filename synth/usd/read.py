@@ -138,6 +138,7 @@ def _read_scene(stage) -> tuple[dict[str, Any], dict[str, list[MeshData]]]:
         "objects": _in_order(objects, _strings(world, "objectIds")),
         "humans": _in_order(humans, _strings(world, "humanIds")),
         "relationships": _read_relationships(world),
+        "spatial_relations": _read_spatial(world),
     }
     return data, {k: v for k, v in geometry.items() if v}
 
@@ -175,6 +176,16 @@ def _read_relationships(world) -> list[dict[str, Any]]:
         for key in ("subject", "frame", "object", "kind"):
             row[key] = str(row[key])
     return rows
+
+
+def _read_spatial(world) -> list[dict[str, str]]:
+    """The spatial edges; a stage written before they were recorded has none."""
+    if not world.HasAttribute(NS + "spatial:subject"):
+        return []
+    columns = [[str(v) for v in _get(world, f"spatial:{k}")] for k in ("subject", "predicate", "object")]
+    if len({len(c) for c in columns}) != 1:
+        raise _StageError(f"{world.GetPath()}: the {NS}spatial:* arrays differ in length")
+    return [{"subject": s, "predicate": p, "object": o} for s, p, o in zip(*columns, strict=True)]
 
 
 def _world_matrix(prim) -> np.ndarray:

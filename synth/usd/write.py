@@ -208,7 +208,23 @@ def _build_stage(record: SceneRecord, geometry: dict[str, list[MeshData]], mater
         frame = footprint_transform(person)
         prim = _write_person(stage, Sdf.Path(f"/World/{PEOPLE}/{person.id}"), person, frame)
         _write_meshes(stage, prim, geometry.get(person.id, []), inverse(frame), looks)
+    _write_spatial_targets(stage, record)
     return stage
+
+
+def _write_spatial_targets(stage, record: SceneRecord) -> None:
+    """Each spatial edge also as a USD relationship on its subject's prim
+    (`s3dsg:spatial:on` -> the support's prim), so USD tools follow it to the prim."""
+    from pxr import Sdf
+
+    paths = {
+        o.id: f"/World/{STRUCTURE if o.category == 'structure' else OBJECTS}/{o.id}" for o in record.objects
+    }
+    paths |= {h.id: f"/World/{PEOPLE}/{h.id}" for h in record.humans}
+    for edge in record.spatial_relations:
+        name = NS + "spatial:" + "_".join(edge.predicate.split())
+        prim = stage.GetPrimAtPath(paths[edge.subject])
+        prim.CreateRelationship(name, custom=True).AddTarget(Sdf.Path(paths[edge.object]))
 
 
 def _attr(prim, name: str, type_name: str, value: Any) -> None:
@@ -241,6 +257,10 @@ def _write_scene(world, record: SceneRecord) -> None:
     _attr(world, "relationships:kind", "token[]", [r.kind for r in rels])
     _attr(world, "relationships:phrase", "string[]", [r.phrase or "" for r in rels])  # "" is no phrase
     _attr(world, "relationships:count", "int[]", [r.count for r in rels])
+    spatial = record.spatial_relations
+    _attr(world, "spatial:subject", "token[]", [r.subject for r in spatial])
+    _attr(world, "spatial:predicate", "string[]", [r.predicate for r in spatial])
+    _attr(world, "spatial:object", "token[]", [r.object for r in spatial])
 
 
 def _json_list(models: list) -> str:

@@ -4,7 +4,16 @@ Each generator takes (size (w, d, h) m, `GenParams`, rng) and returns an `AssetG
 in the asset's local frame: origin at the footprint centre on the floor, +Z up, front +Y.
 """
 
-from synth.assets.procedural import decor, electronics, kitchen, seating, storage, structure
+from synth.assets.procedural import (
+    clutter,
+    decor,
+    electronics,
+    household,
+    kitchen,
+    seating,
+    storage,
+    structure,
+)
 from synth.assets.procedural.base import (
     GENERATOR_PARAMS,
     GENERATORS,
@@ -20,8 +29,10 @@ __all__ = [
     "AssetGeometry",
     "GenParams",
     "Generator",
+    "clutter",
     "decor",
     "electronics",
+    "household",
     "kitchen",
     "register",
     "seating",
