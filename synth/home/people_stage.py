@@ -18,6 +18,7 @@ from s3dsg.scene import ScenePerson
 from synth.layout import InvalidDraw
 from synth.layout.placement import Item, pose_matrix, yaw_toward
 from synth.layout.validate import check_reachable
+from synth.people.poses import get_pose
 from synth.scenarios.base import Home, PersonPlan
 from synth.scenarios.templates import SCENARIOS
 
@@ -242,8 +243,6 @@ def _obstacles(items: list[Item], structure) -> list[tuple[str, object]]:
 
 def _head_guess(plan: PersonPlan) -> np.ndarray:
     """Where the head will be before the body is posed (the pose library names the posture)."""
-    from synth.people.poses import get_pose
-
     return plan.position + np.array([0.0, 0.0, HEAD_HEIGHT[get_pose(plan.pose).posture]])
 
 
@@ -372,20 +371,55 @@ def _near(obstacle, position: np.ndarray, radius: float = 2.0) -> bool:
     return float(np.linalg.norm(d)) < radius
 
 
-def _held_object(builder, kind: str, body, plan: PersonPlan, holder: str, rng) -> Item:
-    """A book or phone at the body's held-object point, facing the person."""
+# Held along the hand (a remote's length, a tool's handle in the palm) rather than facing
+# the face (a book, phone or tablet); a cup stands upright in the hand. The tool's metres from
+# the palm to its centre: the handle in the fist, the blade beyond.
+ALONG_THE_HAND = {"remote": 0.03, "spatula": 0.1}
+
+
+def _held_object(builder, kind: str, body, plan: PersonPlan, holder: str, rng) -> Item | None:
+    """The held thing at the body's held-object point: a book, phone or tablet facing the
+    person, a remote or tool along the hand, a cup upright in it. A prop the manifest lacks
+    that no relation names (a tool, a cup) is left out."""
+    if kind in ("cup", "remote", "spatula") and not builder.catalog.has(kind):
+        return None
     built = builder.make(kind, rng)
     point = np.asarray(body.held_object_point)
     yaw = yaw_toward(plan.facing) + math.pi  # its front (+Y) toward the face
+    if kind in ALONG_THE_HAND:
+        side = "left" if get_pose(plan.pose).held_hand == "left" else "right"
+        along = np.asarray(body.hand_directions[side], float)
+        flat = along[:2] / max(float(np.linalg.norm(along[:2])), 1e-9)
+        # Its long axis along the hand: +Y for a remote, +X for a tool (synth/assets/procedural).
+        yaw = yaw_toward(flat) - (math.pi / 2 if kind == "spatula" else 0.0)
+        point = point + np.array([*flat, 0.0]) * ALONG_THE_HAND[kind]
     z = point[2] - built.size[2] / 2
+    pose = pose_matrix(point[0], point[1], z, yaw)
+    if kind not in ALONG_THE_HAND and kind != "cup":
+        pose = _tilted_to_face(pose, built.size, np.asarray(body.head_position, float))
     item = Item(
         builder.new_id(kind),
         kind,
         built.entry.id,
         built,
-        pose_matrix(point[0], point[1], z, yaw),
+        pose,
         None,
         parent=holder,
         blocks=False,
     )
     return item
+
+
+def _tilted_to_face(pose: np.ndarray, size: np.ndarray, eyes: np.ndarray) -> np.ndarray:
+    """A flat held thing (book, phone, tablet; its top +Z, its front +Y toward the face)
+    turned about its centre's X axis so its top faces the eyes, as one reads or looks at one."""
+    centre = pose[:3, :3] @ np.array([0.0, 0.0, size[2] / 2]) + pose[:3, 3]
+    to_eyes = pose[:3, :3].T @ (eyes - centre)
+    angle = -math.atan2(to_eyes[1], to_eyes[2])  # +Z -> (0, -sin a, cos a) points at the eyes
+    c, s = math.cos(angle), math.sin(angle)
+    tilt = np.eye(4)
+    tilt[1:3, 1:3] = [[c, -s], [s, c]]
+    about = np.eye(4)
+    about[2, 3] = size[2] / 2
+    out = pose @ about @ tilt @ np.linalg.inv(about)
+    return np.round(out, 12) + 0.0

@@ -24,6 +24,15 @@ class Appearance:
     long_sleeves: bool
     hair: bool
     garments: dict[str, Garment] = field(default_factory=dict)  # part name -> pattern; none: plain
+    long_hair: bool = False  # down the back of the neck, and fuller
+
+
+# Metres the hair stands off the scalp (short, long) and a shoe off the foot: a volume, not
+# paint on a bald head. The offset fades to nothing over RIM_RINGS rings of vertices at the
+# part's edge, so the part meets the skin without a step.
+HAIR_THICKNESS = (0.012, 0.022)
+SHOE_THICKNESS = 0.007
+RIM_RINGS = 3
 
 
 _SKIN_TONES = (
@@ -76,7 +85,10 @@ def sample_appearance(phenotype: Mapping[str, float], rng: np.random.Generator) 
     }
     # Bald heads more often on older men.
     bald = rng.uniform() < 0.05 + 0.3 * (pheno["gender"] < 0.5) * (bm.anny_to_age(pheno["age"]) > 50)
-    return Appearance(colours, long_sleeves=bool(rng.uniform() < 0.5), hair=not bald)
+    long_sleeves = bool(rng.uniform() < 0.5)
+    # Long hair more often on women (anny's gender 1 is female).
+    long_hair = not bald and bool(rng.uniform() < 0.15 + 0.55 * pheno["gender"])
+    return Appearance(colours, long_sleeves=long_sleeves, hair=not bald, long_hair=long_hair)
 
 
 @functools.cache
@@ -85,31 +97,102 @@ def _rest() -> bm.BodyOutput:
     return bm.forward({})
 
 
-def _hair_mask() -> np.ndarray:
-    """The scalp: head vertices above the forehead and at the back of the head."""
+def _hair_mask(long_hair: bool = False) -> np.ndarray:
+    """The scalp: head vertices above the forehead and at the back of the head; long hair
+    also covers the back of the neck behind the ears."""
     eyes = eyes_centre(_rest())
     v = _rest().vertices
     head = vertex_group(("head",))
     hairline = v[:, 2] > eyes[2] + 0.065
     temples = (v[:, 1] > eyes[1] + 0.035) & (v[:, 2] > eyes[2] + 0.035)
     back = (v[:, 1] > eyes[1] + 0.1) & (v[:, 2] > eyes[2] - 0.06)
-    return head & (hairline | temples | back)
+    mask = head & (hairline | temples | back)
+    if long_hair:
+        neck = vertex_group(("head", "neck"))
+        mask |= neck & (v[:, 1] > eyes[1] + 0.085) & (v[:, 2] > eyes[2] - 0.16)
+    return mask
 
 
 def part_split(looks: Appearance, part: str) -> tuple[np.ndarray, np.ndarray]:
     """One of PART_NAMES for this cut: its vertex indices into the body and its faces."""
-    return _part_split(looks.long_sleeves, looks.hair)[PART_NAMES.index(part)]
+    return _part_split(looks.long_sleeves, looks.hair, looks.long_hair)[PART_NAMES.index(part)]
 
 
 @functools.cache
-def _part_split(long_sleeves: bool, hair: bool) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+def _rim_weight(long_sleeves: bool, hair: bool, long_hair: bool, part: str) -> np.ndarray:
+    """(len(part vertices),) 0 on the part's edge rising to 1 RIM_RINGS rings inside it."""
+    verts, faces = _part_split(long_sleeves, hair, long_hair)[PART_NAMES.index(part)]
+    n = len(verts)
+    if not n:
+        return np.zeros(0)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = np.sort(edges, axis=1)
+    _, index, counts = np.unique(key, axis=0, return_index=True, return_counts=True)
+    border = np.zeros(n, bool)
+    border[key[index[counts == 1]].ravel()] = True  # an edge of one face lies on the part's rim
+    weight = np.where(border, 0.0, 1.0)
+    ring = border
+    for k in range(1, RIM_RINGS):
+        touching = np.zeros(n, bool)
+        touching[edges[ring[edges[:, 0]], 1]] = True
+        touching[edges[ring[edges[:, 1]], 0]] = True
+        ring = touching & (weight == 1.0)
+        weight[ring] = k / RIM_RINGS
+    weight.flags.writeable = False
+    return weight
+
+
+def _thickened(vertices: np.ndarray, looks: Appearance, part: str, verts: np.ndarray) -> np.ndarray:
+    """The part's vertices pushed out along the body's normals (hair, shoes), faded at its rim;
+    a shoe's sole stays where it was (the body stands on it)."""
+    if part == "hair":
+        thickness = HAIR_THICKNESS[int(looks.long_hair)]
+    elif part == "shoes":
+        thickness = SHOE_THICKNESS
+    else:
+        return vertices[verts]
+    normals = _body_normals(vertices)[verts]
+    weight = _rim_weight(looks.long_sleeves, looks.hair, looks.long_hair, part)
+    points = vertices[verts]
+    if part == "shoes":
+        weight = weight * (normals[:, 2] > -0.5)
+        points = _smoothed(points, part_split(looks, part)[1], weight)  # toes become a toe cap
+    return points + (thickness * weight)[:, None] * normals
+
+
+def _smoothed(points: np.ndarray, faces: np.ndarray, weight: np.ndarray, rounds: int = 12) -> np.ndarray:
+    """Laplacian smoothing of a part (each vertex toward its neighbours' mean, by `weight`)."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = np.concatenate([edges, edges[:, ::-1]])
+    degree = np.bincount(edges[:, 0], minlength=len(points)).astype(float)
+    out = points.copy()
+    for _ in range(rounds):
+        mean = np.stack(
+            [np.bincount(edges[:, 0], weights=out[edges[:, 1], k], minlength=len(points)) for k in range(3)],
+            1,
+        )
+        mean /= np.maximum(degree, 1.0)[:, None]
+        out = out + (0.6 * weight)[:, None] * (mean - out)
+    return out
+
+
+def _body_normals(vertices: np.ndarray) -> np.ndarray:
+    from s3dsg.mesh import vertex_normals
+
+    return vertex_normals(vertices, bm.triangles())
+
+
+@functools.cache
+def _part_split(
+    long_sleeves: bool, hair: bool, long_hair: bool = False
+) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """For each of PART_NAMES: its vertex indices and re-indexed faces."""
     top = ["spine04", "spine03", "spine02", "spine01", "clavicle.", "shoulder01.", "upperarm"]
     if long_sleeves:
         top.append("lowerarm")
     labels = np.zeros(len(bm.dominant_bone()), dtype=np.int64)
     if hair:
-        labels[_hair_mask()] = 1
+        labels[_hair_mask(long_hair)] = 1
     labels[vertex_group(("eye.",))] = 2
     labels[vertex_group(tuple(top))] = 3
     labels[vertex_group(("spine05", "pelvis.", "upperleg", "lowerleg"))] = 4
@@ -143,9 +226,11 @@ def body_meshes(vertices: np.ndarray, looks: Appearance, name: str) -> tuple[Mes
     }
     whole = MeshData(f"{name}_body", vertices, bm.triangles(), mats["skin"])
     parts = []
-    for p, (verts, faces) in zip(PART_NAMES, _part_split(looks.long_sleeves, looks.hair), strict=True):
+    for p, (verts, faces) in zip(
+        PART_NAMES, _part_split(looks.long_sleeves, looks.hair, looks.long_hair), strict=True
+    ):
         if not len(faces):
             continue
-        part = MeshData(f"{name}_{p}", vertices[verts], faces, mats[p])
+        part = MeshData(f"{name}_{p}", _thickened(vertices, looks, p, verts), faces, mats[p])
         parts.append(textured_part(part, looks.garments[p].layout, mats[p]) if p in looks.garments else part)
     return whole, parts

@@ -36,7 +36,9 @@ HEAD_PITCH_LIMIT = 40.0
 EYE_LIMIT = 25.0  # what the eyes add beyond the head's limits
 # Cumulative share of the head turn reached at each bone of the neck chain.
 _NECK_CHAIN = (("neck01", 0.2), ("neck02", 0.4), ("neck03", 0.6), ("head", 1.0))
-_HELD_OFFSET = {"book": 0.05, "phone": 0.03, "laptop": -0.03}  # towards the head (m)
+_HELD_OFFSET = {"book": 0.05, "phone": 0.03, "tablet": 0.03, "laptop": -0.03}  # towards the head (m)
+# Degrees each finger joint of a holding hand curls by, per held thing (a grasp).
+GRASP_DEG = {"book": 12.0, "phone": 28.0, "tablet": 15.0, "remote": 35.0, "cup": 40.0, "spatula": 45.0}
 
 _MAX_SHIN_SWING = 70.0  # degrees forward of vertical
 
@@ -72,6 +74,7 @@ class PlacedBody:
     pose_name: str
     root_transform: np.ndarray  # (4, 4) model frame -> world
     hand_positions: dict[str, np.ndarray]  # "left"/"right" -> palm centre
+    hand_directions: dict[str, np.ndarray]  # "left"/"right" -> unit, wrist toward the middle finger
     held_object_point: np.ndarray  # (3,) where a held book or phone goes
     holds: str | None  # what the pose holds: "book", "phone", "laptop" or None
     contact_point: np.ndarray  # (3,) the body point resting on the support
@@ -267,6 +270,22 @@ def _look_at(rot, out, phenotype, facial, world_to_model: np.ndarray, target: np
     return rot, out
 
 
+def grasp(rot: pz.Rotations, out: bm.BodyOutput, spec: pz.PoseSpec) -> pz.Rotations:
+    """A copy of `rot` with the holding hand's fingers curled about the hand's width (index to
+    little finger) by `GRASP_DEG` per joint, so the hand closes on what it holds."""
+    rot = dict(rot)
+    degrees = GRASP_DEG.get(spec.holds or "", 0.0)
+    sides = {"both": "LR", "left": "L", "right": "R"}[spec.held_hand]
+    for s in sides:
+        across = unit(out.bone_position(f"finger2-1.{s}") - out.bone_position(f"finger5-1.{s}"))
+        curl = pz.axis_angle(across, np.radians(degrees if s == "R" else -degrees))
+        for k in range(2, 6):
+            for j in (1, 2, 3):
+                bone = f"finger{k}-{j}.{s}"
+                pz.set_world(rot, bone, curl @ pz.world_rotation(rot, bone))
+    return rot
+
+
 def _held_point(spec: pz.PoseSpec, palms: dict[str, np.ndarray], head: np.ndarray) -> np.ndarray:
     """Where a held object goes: between or in the hands, nudged toward the face."""
     p = 0.5 * (palms["left"] + palms["right"]) if spec.held_hand == "both" else palms[spec.held_hand]
@@ -303,6 +322,9 @@ def place_person(
     facial = {k: float(v) for k, v in (facial or {}).items()}
     rot = spec.build(rng)
     out = bm.forward(pheno, rot, facial)
+    if spec.holds in GRASP_DEG:
+        rot = grasp(rot, out, spec)
+        out = bm.forward(pheno, rot, facial)
     if spec.contact == "seat":
         rot, out = _fit_feet(rot, out, pheno, facial, float(support_height))
     elif spec.contact == "back":
@@ -331,6 +353,10 @@ def _assemble(spec, pheno, rot, out, transform, facial, looks: Appearance, name:
     head = transform_points(transform, eyes_centre(out))
     palms = {side: transform_points(transform, palm(out, s)) for side, s in (("left", "L"), ("right", "R"))}
     gaze = unit(r @ (out.bone_rotation("head") @ bm.BODY_FORWARD))
+    pointing = {
+        side: unit(r @ (out.bone_position(f"finger3-1.{s}") - out.bone_position(f"wrist.{s}")))
+        for side, s in (("left", "L"), ("right", "R"))
+    }
     contact = vertices[
         _contact(spec.contact, out, transform_points(np.pad(r, ((0, 1), (0, 1))), out.vertices))
     ]
@@ -350,6 +376,7 @@ def _assemble(spec, pheno, rot, out, transform, facial, looks: Appearance, name:
         pose_name=spec.name,
         root_transform=transform.copy(),
         hand_positions=palms,
+        hand_directions=pointing,
         held_object_point=_held_point(spec, palms, head),
         holds=spec.holds,
         contact_point=contact,

@@ -61,6 +61,13 @@ _REST_LEFT = {
     "upperleg01": (0.0790, -0.0802, -0.9936),  # hip -> knee
     "lowerleg01": (0.0925, 0.0696, -0.9933),  # knee -> ankle
 }
+# The hands' bones (anny names a finger's first bone after the metacarpal before it).
+for _s in "LR":
+    PARENT |= {f"metacarpal{k}.{_s}": f"wrist.{_s}" for k in range(1, 5)}
+    PARENT[f"finger1-1.{_s}"] = f"wrist.{_s}"
+    PARENT |= {f"finger{k}-1.{_s}": f"metacarpal{k - 1}.{_s}" for k in range(2, 6)}
+    PARENT |= {f"finger{k}-{j}.{_s}": f"finger{k}-{j - 1}.{_s}" for k in range(1, 6) for j in (2, 3)}
+
 AIM_CHILD = {"upperarm01": "lowerarm01", "lowerarm01": "wrist", "wrist": "finger3-1"}
 AIM_CHILD |= {"upperleg01": "lowerleg01", "lowerleg01": "foot"}
 
@@ -340,6 +347,68 @@ def reaching(rng: np.random.Generator) -> Rotations:
     return rot
 
 
+def talking_both_hands(rng: np.random.Generator) -> Rotations:
+    """Standing, explaining with both forearms forward, palms turned up."""
+    rot = standing(rng)
+    for side in "LR":
+        up = rng.uniform(0.0, 0.35)
+        _arm(rot, rng, side, (0.15, 0.2, -1.0), (0.25, 1.0, up), twist=-70.0, hand=(0.3, 1.0, up))
+    return rot
+
+
+def talking_pointing(rng: np.random.Generator) -> Rotations:
+    """Standing, the right arm raised, pointing ahead; the left relaxed."""
+    rot = standing(rng)
+    up = rng.uniform(0.1, 0.4)
+    _arm(rot, rng, "R", (0.2, 1.0, up - 0.3), (0.1, 1.0, up), twist=-20.0, hand=(0.1, 1.0, up))
+    return rot
+
+
+def talking_hand_on_chest(rng: np.random.Generator) -> Rotations:
+    """Standing, the right hand on the chest, the left gesturing low."""
+    rot = standing(rng)
+    _arm(rot, rng, "R", (0.05, 0.25, -1.0), (-0.75, 0.45, 0.6), twist=-10.0, hand=(-0.9, 0.2, 0.3))
+    _arm(rot, rng, "L", (0.12, 0.2, -1.0), (0.1, 1.0, rng.uniform(-0.2, 0.2)), twist=-60.0)
+    return rot
+
+
+def listening_arms_crossed(rng: np.random.Generator) -> Rotations:
+    """Standing, forearms folded across the waist, one over the other."""
+    rot = standing(rng)
+    _arm(rot, rng, "L", (0.08, 0.3, -1.0), (-1.0, 0.45, 0.12), twist=30.0)
+    _arm(rot, rng, "R", (0.08, 0.36, -1.0), (-1.0, 0.55, 0.02), twist=30.0)
+    return rot
+
+
+def listening_hands_clasped(rng: np.random.Generator) -> Rotations:
+    """Standing, the hands held together low in front of the body."""
+    rot = standing(rng)
+    for side in "LR":
+        _arm(rot, rng, side, (0.1, 0.25, -1.0), (-0.55, 0.7, -0.45), twist=40.0, hand=(-0.6, 0.6, -0.5))
+    return rot
+
+
+def listening_hand_on_hip(rng: np.random.Generator) -> Rotations:
+    """Standing, the left hand on the hip, the elbow out."""
+    rot = standing(rng)
+    _arm(rot, rng, "L", (0.75, -0.1, -0.65), (-0.3, 0.35, -0.9), twist=20.0, hand=(-0.4, 0.1, -0.9))
+    return rot
+
+
+def sitting_remote(rng: np.random.Generator) -> Rotations:
+    """Sitting, the right forearm forward over the thigh, the hand holding a remote up."""
+    rot = sitting(rng)
+    _arm(rot, rng, "R", (0.1, 0.3, -1.0), (-0.1, 1.0, 0.15), twist=20.0, hand=(-0.1, 1.0, 0.2))
+    return rot
+
+
+def standing_cup(rng: np.random.Generator) -> Rotations:
+    """Standing, the right hand holding a cup in front of the chest."""
+    rot = standing(rng)
+    _arm(rot, rng, "R", (0.1, 0.2, -1.0), (-0.25, 0.7, 0.65), twist=-10.0, hand=(-0.2, 0.8, 0.4))
+    return rot
+
+
 @dataclass(frozen=True)
 class PoseSpec:
     """A named pose: how to build it, its posture and what rests on the support."""
@@ -348,7 +417,7 @@ class PoseSpec:
     build: Callable[[np.random.Generator], Rotations]
     posture: Posture
     contact: Contact  # feet on the floor, seat (buttocks, upper thighs) or back on the support
-    holds: str | None = None  # what the hands are posed for: "book", "phone", "laptop" or None
+    holds: str | None = None  # what the hands are posed for: "book", "phone", "remote"... or None
     held_hand: Literal["both", "left", "right"] = "both"  # where the held object goes
 
 
@@ -361,13 +430,34 @@ _SPECS = (
     PoseSpec("sitting_phone", sitting_phone, "sitting", "seat", "phone", "right"),
     PoseSpec("lying", lying, "lying", "back"),
     PoseSpec("lying_phone", lying_phone, "lying", "back", "phone", "right"),
-    PoseSpec("cooking", cooking, "standing", "feet", None, "both"),
+    PoseSpec("cooking", cooking, "standing", "feet", "spatula", "right"),
     PoseSpec("talking", talking, "standing", "feet", None, "right"),
+    PoseSpec("talking_both_hands", talking_both_hands, "standing", "feet"),
+    PoseSpec("talking_pointing", talking_pointing, "standing", "feet"),
+    PoseSpec("talking_hand_on_chest", talking_hand_on_chest, "standing", "feet"),
+    PoseSpec("listening_arms_crossed", listening_arms_crossed, "standing", "feet"),
+    PoseSpec("listening_hands_clasped", listening_hands_clasped, "standing", "feet"),
+    PoseSpec("listening_hand_on_hip", listening_hand_on_hip, "standing", "feet"),
+    PoseSpec("sitting_remote", sitting_remote, "sitting", "seat", "remote", "right"),
+    PoseSpec("standing_cup", standing_cup, "standing", "feet", "cup", "right"),
     PoseSpec("resting", resting, "sitting", "seat"),
     PoseSpec("handing", handing, "standing", "feet", "book", "right"),
     PoseSpec("reaching", reaching, "standing", "feet", None, "right"),
 )
 POSES: dict[str, PoseSpec] = {s.name: s for s in _SPECS}
+
+
+# Talking and listening postures a scenario draws from, so conversations do not all look alike.
+GESTURES: dict[str, tuple[str, ...]] = {
+    "talking": ("talking", "talking_both_hands", "talking_pointing", "talking_hand_on_chest"),
+    "listening": ("standing", "listening_arms_crossed", "listening_hands_clasped", "listening_hand_on_hip"),
+}
+
+
+def gesture(role: str, rng: np.random.Generator) -> str:
+    """A pose name for a talker or listener ("talking" or "listening"), drawn alike."""
+    options = GESTURES[role]
+    return options[int(rng.integers(len(options)))]
 
 
 def pose_names() -> tuple[str, ...]:

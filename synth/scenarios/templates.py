@@ -13,6 +13,7 @@ import numpy as np
 from s3dsg.scene import Room
 from synth.layout import InvalidDraw
 from synth.layout.placement import Item
+from synth.people.poses import gesture
 from synth.scenarios.base import Home, PersonPlan, Scenario
 
 FLOOR = 0.0
@@ -111,13 +112,25 @@ def conversation(home: Home, room: Room, rng) -> list[PersonPlan]:
         facing = centre - pos
         if k == 0:
             rel = [("SPEAK", f"@{j}", "talking to") for j in range(1, n)]
-            plans.append(
-                _standing(home, room, pos, facing, "talking", "talking", rel, gaze="@1", speaking=True)
-            )
+            talk = gesture("talking", rng)
+            plans.append(_standing(home, room, pos, facing, talk, "talking", rel, gaze="@1", speaking=True))
         else:
             rel = [("LISTEN", "@0", "listening to"), ("SEE", "@0", "looking at")]
-            plans.append(_standing(home, room, pos, facing, "standing", "listening", rel, gaze="@0"))
+            pose, held = _listener(rng)
+            plans.append(_standing(home, room, pos, facing, pose, "listening", rel, gaze="@0", held=held))
     return plans
+
+
+CUP_SHARE = 0.3  # listeners holding a cup
+REMOTE_SHARE = 0.5  # upright TV viewers holding the remote
+TABLET_SHARE = 0.3  # phone users holding a tablet instead
+
+
+def _listener(rng) -> tuple[str, str | None]:
+    """A listening posture from the gesture library, or a cup held in the hand."""
+    if rng.uniform() < CUP_SHARE:
+        return "standing_cup", "cup"
+    return gesture("listening", rng), None
 
 
 def tv_on_sofa(home: Home, room: Room, rng) -> list[PersonPlan]:
@@ -134,8 +147,20 @@ def tv_on_sofa(home: Home, room: Room, rng) -> list[PersonPlan]:
         relaxed = rng.uniform() < 0.5  # leaning back into the sofa
         relations = [("SEE", tv.entity_id, "watching")]
         relations += [("REST", sofa.entity_id, "relaxing on")] if relaxed else []
-        pose = "resting" if relaxed else "sitting"
-        plans.append(_sitting(sofa, pos, facing, pose, "watching TV", relations, gaze=tv.entity_id))
+        remote = not relaxed and rng.uniform() < REMOTE_SHARE
+        pose = "resting" if relaxed else "sitting_remote" if remote else "sitting"
+        plans.append(
+            _sitting(
+                sofa,
+                pos,
+                facing,
+                pose,
+                "watching TV",
+                relations,
+                gaze=tv.entity_id,
+                held="remote" if remote else None,
+            )
+        )
     return plans
 
 
@@ -173,7 +198,11 @@ def cooking(home: Home, room: Room, rng) -> list[PersonPlan]:
     pans = [it for it in home.items if it.parent == stove.entity_id]
     target = pans[0] if pans else stove
     cooks = [("COOK", target.entity_id, "cooking with"), ("USE", stove.entity_id, "using")]
-    return [_standing(home, room, spot, facing, "cooking", "cooking", cooks, gaze=target.entity_id)]
+    return [
+        _standing(
+            home, room, spot, facing, "cooking", "cooking", cooks, gaze=target.entity_id, held="spatula"
+        )
+    ]
 
 
 def cooking_and_waiting(home: Home, room: Room, rng) -> list[PersonPlan]:
@@ -250,7 +279,7 @@ def phone_standing(home: Home, room: Room, rng) -> list[PersonPlan]:
             "using the phone",
             [("USE", "@held", "using")],
             gaze="@held",
-            held="phone",
+            held="tablet" if rng.uniform() < TABLET_SHARE else "phone",
         )
     ]
 
@@ -289,7 +318,7 @@ def calling_across(home: Home, room: Room, rng) -> list[PersonPlan]:
     listen = [("LISTEN", "@0", "listening to"), ("SEE", "@0", "looking at")]
     return [
         _sitting(sofa, pos, facing, "sitting", "talking", speak, gaze="@1", speaking=True),
-        _standing(home, room, spot, toward, "standing", "listening", listen, gaze="@0"),
+        _standing(home, room, spot, toward, gesture("listening", rng), "listening", listen, gaze="@0"),
     ]
 
 
@@ -397,7 +426,8 @@ def talking_across_rooms(home: Home, room: Room, rng) -> list[PersonPlan]:
             _standing(home, other, spot, facing, "cooking", "cooking", cook, gaze=target.entity_id),
         ]
     listen = [("LISTEN", "@0", "listening to"), ("SEE", "@0", "looking at")]
-    return [caller, _standing(home, other, b3, a3 - b3, "standing", "listening", listen, gaze="@0")]
+    listener = gesture("listening", rng)
+    return [caller, _standing(home, other, b3, a3 - b3, listener, "listening", listen, gaze="@0")]
 
 
 def _room_centre(room: Room) -> np.ndarray:
