@@ -10,13 +10,13 @@ Choices = tuple[tuple[str, float], ...]
 _TABLE_TOP: Choices = (
     ("book", 2), ("magazine", 2), ("cup", 2), ("glass", 1.5), ("remote", 1.5), ("vase", 1), ("candle", 1),
     ("fruit_bowl", 1), ("tray", 0.7), ("board_game", 0.5), ("tissue_box", 0.7), ("phone", 0.7),
-    ("tablet", 0.7), ("game_controller", 0.5), ("bowl", 0.6), ("bottle", 0.6), ("notebook", 0.6),
+    ("tablet", 0.7), ("game_controller", 0.5), ("bowl", 0.6), ("bottle", 0.6), ("notepad", 0.6),
     ("headphones", 0.4), ("flower_pot", 0.6), ("photo_frame", 0.4),
 )  # fmt: skip
 _DINING: Choices = (
     ("plate", 2), ("cup", 1.5), ("glass", 2), ("bowl", 1.5), ("fruit_bowl", 1), ("bottle", 1.2),
     ("water_bottle", 0.8), ("vase", 1), ("candle", 0.8), ("bread", 0.6), ("apple", 0.8), ("orange", 0.6),
-    ("banana", 0.6), ("jar", 0.6), ("magazine", 0.4), ("phone", 0.4), ("tray", 0.4), ("notebook", 0.3),
+    ("banana", 0.6), ("jar", 0.6), ("magazine", 0.4), ("phone", 0.4), ("tray", 0.4), ("notepad", 0.3),
 )  # fmt: skip
 _COUNTER: Choices = (
     ("kettle", 1), ("toaster", 1), ("microwave", 0.8), ("coffee_maker", 0.8), ("paper_towels", 0.8),
@@ -26,7 +26,7 @@ _COUNTER: Choices = (
     ("pot", 0.4), ("tray", 0.4), ("plant_small", 0.4), ("towel", 0.6),
 )  # fmt: skip
 _DESK: Choices = (
-    ("monitor", 1.2), ("keyboard", 1), ("mouse", 1), ("notebook", 1.5), ("book", 1.5), ("pen_holder", 1),
+    ("monitor", 1.2), ("keyboard", 1), ("mouse", 1), ("notepad", 1.5), ("book", 1.5), ("pen_holder", 1),
     ("cup", 1.2), ("lamp_small", 0.6), ("headphones", 0.6), ("phone", 0.6), ("tablet", 0.5),
     ("photo_frame", 0.6), ("water_bottle", 0.6), ("plant_small", 0.5), ("speaker", 0.4), ("storage_box", 0.3),
     ("alarm_clock", 0.2), ("magazine", 0.4),
@@ -45,7 +45,7 @@ _SHELF: Choices = (
     ("photo_frame", 1.5), ("vase_empty", 1), ("vase", 0.6), ("storage_box", 1.2), ("basket", 1),
     ("candle", 0.8), ("plant_small", 0.8), ("flower_pot", 0.6), ("jar", 0.5), ("board_game", 0.8),
     ("teddy_bear", 0.5), ("toy_blocks", 0.4), ("alarm_clock", 0.4), ("speaker", 0.3), ("headphones", 0.3),
-    ("magazine", 0.6), ("notebook", 0.4), ("ball", 0.2),
+    ("magazine", 0.6), ("notepad", 0.4), ("ball", 0.2),
 )  # fmt: skip
 _SEAT: Choices = (
     ("cushion", 3), ("blanket", 1.2), ("remote", 0.6), ("magazine", 0.5), ("book", 0.4), ("phone", 0.3),
@@ -98,7 +98,7 @@ CURTAIN_SHARE = 0.8  # windows that have curtains (a pair, one each side)
 ACTIVITY_PROPS: dict[tuple[str, str], tuple[str, ...]] = {
     ("SEE", "tv"): ("remote",),
     ("COOK", "*"): ("cutting_board", "knife", "bowl"),
-    ("USE", "laptop"): ("cup", "notebook", "mouse"),
+    ("USE", "laptop"): ("cup", "notepad", "mouse"),
     ("READ", "*"): ("cup",),
     ("REST", "bed"): ("glass",),
     ("REST", "sofa"): ("remote", "magazine"),
