@@ -180,12 +180,11 @@ def test_the_clutter_randomizer_draws_a_density_per_scene() -> None:
         ClutterRandomizer(density=(0.5, 9.0))
 
 
-def test_activity_props_stand_within_reach() -> None:
+def test_activity_props_stand_within_reach(scenes) -> None:
     from synth.home.clutter_stage import NEAR, REACH
 
     found = wanted = 0
-    for seed in range(3):
-        scene = compose(_config("small"), seed)
+    for scene in scenes.values():
         record = scene.record
         classes = {o.id: o.semantic_class for o in record.objects}
         for person in record.humans:

@@ -111,7 +111,7 @@ def test_without_randomizers_the_config_dumps_as_before():
     assert "randomizers" not in load_config("benchmark").model_dump(mode="json")
     randomized = load_config("benchmark-randomized")
     assert [r.kind for r in randomized.randomizers] == [
-        "lighting", "materials", "people", "camera", "depth_noise", "rgb_noise"
+        "lighting", "materials", "clutter", "people", "camera", "depth_noise", "rgb_noise"
     ]  # fmt: skip
     assert randomized.home == load_config("benchmark").home
 
