@@ -32,13 +32,6 @@ NEAR = 0.45  # metres from the hands (on the support) within which a prop goes
 SIDES = ("south", "north", "west", "east")
 
 
-@dataclass
-class Clutter:
-    """The placed things, each an item whose `parent` is what holds it."""
-
-    items: list[Item]
-
-
 def place_clutter(
     home: HomeBuilder,
     rooms: list[Room],
@@ -50,8 +43,9 @@ def place_clutter(
     rng: np.random.Generator,
     ceiling: float,
     wall_half: float,
-) -> Clutter:
-    """Stage 6 over the furnished, peopled home; `people` are `PlacedPerson`s."""
+) -> list[Item]:
+    """Stage 6 over the furnished, peopled home (`people` are `PlacedPerson`s): the placed
+    things, each an item whose `parent` is what holds it."""
     state = _State(home, rng, Obstacles(), [])
     for item in [*home.items, *held]:
         if item.kind not in ("rug", "door", "window"):
@@ -59,7 +53,7 @@ def place_clutter(
     for person in people:
         state.obstacles.add_person(np.concatenate([m.vertices for m in person.parts]))
     if density <= 0:
-        return Clutter([])
+        return []
     supports = {it.entity_id: Support.of(it) for it in home.items if it.kind in SURFACES}
     for person in people:
         _activity_props(state, person, supports, home.items)
@@ -67,7 +61,6 @@ def place_clutter(
         capacity, choices = SURFACES[support.item.kind]
         for kind in _draw_kinds(state, capacity * density, choices):
             _on_some_level(state, support, kind)
-    by_room = {r.id: r for r in rooms}
     walls = _wall_boxes(structure)
     for room in rooms:
         space = RoomBuilder(room, wall_half)
@@ -82,8 +75,8 @@ def place_clutter(
         capacity, choices = FLOORS.get(room.type, (0, ()))
         for kind in _draw_kinds(state, capacity * density, choices):
             _on_floor(state, room, space, doors, structure.floors[room.id], kind)
-    _keep_the_way_open(state, floor_start, rooms, openings, home.items, people, wall_half, by_room)
-    return Clutter(state.placed)
+    _keep_the_way_open(state, floor_start, rooms, openings, home.items, people, wall_half)
+    return state.placed
 
 
 @dataclass
@@ -183,38 +176,17 @@ def _wall_behind(walls, point: np.ndarray) -> str | None:
     return None
 
 
-def _opening_zones(room: Room, openings: list[Opening], space: RoomBuilder) -> list[np.ndarray]:
-    """Rectangles in front of the room's doors and windows, full height (nothing hangs there)."""
+def _opening_zones(room: Room, openings: list[Opening]) -> list[tuple[np.ndarray, float, float]]:
+    """Floor rectangles 0.5 m deep across each of the room's doors and windows, and the heights
+    they span, widened by OPENING_MARGIN: nothing hangs there."""
     zones = []
     for o in openings:
         if room.id not in o.rooms:
             continue
-        w = o.width / 2 + OPENING_MARGIN
-        x, y = o.center[0], o.center[1]
-        zone = (
-            np.array(
-                [
-                    x - w,
-                    y - 0.5,
-                    x + w,
-                    y + 0.5,
-                    o.center[2] - o.height / 2 - OPENING_MARGIN,
-                    o.center[2] + o.height / 2 + OPENING_MARGIN,
-                ]
-            )
-            if abs(o.normal[1]) > 0.5
-            else np.array(
-                [
-                    x - 0.5,
-                    y - w,
-                    x + 0.5,
-                    y + w,
-                    o.center[2] - o.height / 2 - OPENING_MARGIN,
-                    o.center[2] + o.height / 2 + OPENING_MARGIN,
-                ]
-            )
-        )
-        zones.append(zone)
+        w, (x, y) = o.width / 2 + OPENING_MARGIN, o.center[:2]
+        dx, dy = (w, 0.5) if abs(o.normal[1]) > 0.5 else (0.5, w)
+        low, high = o.center[2] - o.height / 2 - OPENING_MARGIN, o.center[2] + o.height / 2 + OPENING_MARGIN
+        zones.append((np.array([x - dx, y - dy, x + dx, y + dy]), low, high))
     return zones
 
 
@@ -229,35 +201,31 @@ def _hang(
     side: str,
     along: float,
     z: float,
-    gap: float,
 ) -> Item | None:
+    """`built` hung with its back on wall `side` at `along`, its bottom at `z`, if that is clear
+    of the room's openings and of everything placed; its parent the wall entity behind it."""
     size = np.asarray(built.size, float)
-    x, y, yaw = space.wall_spot(side, size, along, gap=gap)
-    for zone in _opening_zones(room, openings, space):
-        fp = _rect(x, y, size, yaw)
-        if not (fp[2] <= zone[0] or zone[2] <= fp[0] or fp[3] <= zone[1] or zone[3] <= fp[1]) and not (
-            z + size[2] <= zone[4] or zone[5] <= z
-        ):
-            return None
-    inner = space.interior()
+    x, y, yaw = space.wall_spot(side, size, along, gap=0.0)
     fp = _rect(x, y, size, yaw)
-    if (
-        fp[0] < inner[0] - 1e-6
-        or fp[1] < inner[1] - 1e-6
-        or fp[2] > inner[2] + 1e-6
-        or fp[3] > inner[3] + 1e-6
-    ):
+    for zone, low, high in _opening_zones(room, openings):
+        if _rects_overlap(fp, zone) and not (z + size[2] <= low or high <= z):
+            return None
+    if not _inside(space, fp):
         return None
     pose = standing_free(built, x, y, z, yaw, state.obstacles)
     if pose is None:
         return None
-    back = np.array([x, y, z + size[2] / 2]) - np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * (
-        size[1] / 2 + gap + space.wall_half / 2
-    )
-    wall = _wall_behind(walls, back)
-    if wall is None:
-        return None
-    return state.add(kind, built, pose, room.id, wall)
+    wall = _wall_behind(walls, _behind(x, y, z + size[2] / 2, yaw, size[1] / 2 + space.wall_half / 2))
+    return None if wall is None else state.add(kind, built, pose, room.id, wall)
+
+
+def _behind(x: float, y: float, z: float, yaw: float, depth: float) -> np.ndarray:
+    """The point `depth` behind (x, y, z) for something whose front faces `yaw`."""
+    return np.array([x, y, z]) - np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * depth
+
+
+def _rects_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    return not (a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1])
 
 
 def _rect(x: float, y: float, size: np.ndarray, yaw: float) -> np.ndarray:
@@ -276,7 +244,7 @@ def _on_wall(state: _State, room: Room, space: RoomBuilder, openings, walls, kin
             continue
         z = float(state.rng.uniform(*WALL_HEIGHT)) - size[2] / 2
         item = _hang(
-            state, room, space, openings, walls, kind, built, side, float(state.rng.uniform(lo, hi)), z, 0.0
+            state, room, space, openings, walls, kind, built, side, float(state.rng.uniform(lo, hi)), z
         )
         if item is not None:
             return item
@@ -306,10 +274,7 @@ def _curtains(state: _State, room: Room, space: RoomBuilder, openings, walls, ce
             pose = standing_free(built, x, y, rail - height, yaw, state.obstacles)
             if pose is None:
                 continue
-            back = np.array([x, y, 1.0]) - np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * (
-                depth / 2 + 0.02 + space.wall_half / 2
-            )
-            wall = _wall_behind(walls, back)
+            wall = _wall_behind(walls, _behind(x, y, 1.0, yaw, depth / 2 + 0.02 + space.wall_half / 2))
             if wall is not None:
                 state.add("curtain", built, pose, room.id, wall)
 
@@ -351,9 +316,7 @@ def _on_floor(state: _State, room: Room, space: RoomBuilder, doors, floor_id: st
     return None
 
 
-def _keep_the_way_open(
-    state: _State, start: int, rooms, openings, items, people, wall_half: float, by_room
-) -> None:
+def _keep_the_way_open(state: _State, start: int, rooms, openings, items, people, wall_half: float) -> None:
     """Take floor things out again, last first, while they cut the robot's way or shut off floor."""
     from synth.home.people_stage import _footprint, check_no_pocket, robot_floor
     from synth.layout.validate import check_reachable

@@ -100,7 +100,7 @@ def compose(config: SynthConfig, seed: int, manifest=None, *, attempt: int = 0) 
         config.home.ceiling_height_m,
         config.home.wall_thickness_m / 2,
     )
-    items = [*layout.home.items, *held, *clutter.items]
+    items = [*layout.home.items, *held, *clutter]
     return assemble(config, seed, layout.rooms, layout.openings, structure, items, people)
 
 
