@@ -208,3 +208,32 @@ def test_activity_props_stand_within_reach(scenes) -> None:
                 found += bool(near)
     assert wanted >= 3
     assert found / wanted >= 0.5, f"{found} of {wanted} props at hand"
+
+
+def test_clutter_is_in_the_masks_clouds_and_exports(generated_all_formats) -> None:
+    """The small things of a generated dataset are entities like any other: instance ids,
+    masks, clouds, COCO annotations."""
+    import json
+
+    from s3dsg.codecs import read_image
+    from synth.exports import export_dir
+    from synth.exports.common import load_dataset
+
+    root = generated_all_formats
+    record = SceneRecord.model_validate_json((root / "scene.json").read_text())
+    small = {
+        o.instance_id: o for o in record.objects if o.category == "small_object" and o.parent is not None
+    }
+    assert len(small) >= 10
+    ds = load_dataset(root)
+    seen = set()
+    for frame in range(len(list((root / "frames" / "rgb").iterdir()))):
+        seen |= set(np.unique(read_image(ds.path("instance", frame))).tolist()) & set(small)
+    assert seen, "no small thing in any frame"
+    for iid in small:
+        assert (root / "pointclouds" / "instances" / f"{small[iid].id}.ply").is_file()
+    coco = json.loads((export_dir(root, "coco") / "annotations.json").read_text())
+    annotated = {a["instance_id"] for a in coco["annotations"]}
+    assert seen <= annotated
+    names = {c["name"] for c in coco["categories"]}
+    assert {small[i].semantic_class for i in seen} <= names
