@@ -8,6 +8,7 @@ it (any hit), for any mesh, generated or from a file (no per-asset surface table
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,10 +30,28 @@ class Heightfield:
     z: np.ndarray  # (H,) height of each hit
     up: np.ndarray  # (H,) bool: the hit triangle faces up
 
-    def centres(self) -> np.ndarray:
-        """(nx * ny, 2) xy of every cell centre, in flat-index order."""
+    @functools.cached_property
+    def _by_cell(self) -> tuple[np.ndarray, np.ndarray]:
+        """The hits sorted by cell and where each cell's run starts (a cell's hits at once)."""
+        order = np.argsort(self.cell, kind="stable")
+        starts = np.searchsorted(self.cell[order], np.arange(self.shape[0] * self.shape[1] + 1))
+        return order, starts
+
+    def hits_in(self, cells: np.ndarray) -> np.ndarray:
+        """Indices of the hits in `cells` (distinct flat cell indices)."""
+        order, starts = self._by_cell
+        first, count = starts[cells], starts[cells + 1] - starts[cells]
+        offsets = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        return order[np.repeat(first, count) + offsets]
+
+    @functools.cached_property
+    def _centres(self) -> np.ndarray:
         i, j = np.meshgrid(np.arange(self.shape[0]), np.arange(self.shape[1]), indexing="ij")
         return self.lo + (np.stack([i.ravel(), j.ravel()], axis=1) + 0.5) * CELL
+
+    def centres(self) -> np.ndarray:
+        """(nx * ny, 2) xy of every cell centre, in flat-index order."""
+        return self._centres
 
     def levels(self) -> list[float]:
         """Heights (rounded to 5 mm) with at least LEVEL_AREA of up-facing hits, low to high."""
@@ -42,8 +61,8 @@ class Heightfield:
 
     def column(self, cells: np.ndarray, z0: float, z1: float) -> np.ndarray:
         """Hits in `cells` with height in the open interval (z0, z1)."""
-        keep = np.isin(self.cell, cells) & (self.z > z0) & (self.z < z1)
-        return self.z[keep]
+        z = self.z[self.hits_in(cells)]
+        return z[(z > z0) & (z < z1)]
 
     def level_cells(self, level: float) -> np.ndarray:
         """Flat indices of the cells with an up-facing hit at `level` (within the tolerances)."""
@@ -52,22 +71,25 @@ class Heightfield:
 
     def rest_height(self, cells: np.ndarray, level: float) -> float:
         """The highest up-facing hit near `level` under `cells`: where a thing's bottom rests."""
-        near = (
-            self.up & (self.z >= level - REST_TOL) & (self.z <= level + CLEAR_GAP) & np.isin(self.cell, cells)
-        )
-        return float(self.z[near].max()) if near.any() else level
+        hits = self.hits_in(cells)
+        z = self.z[hits]
+        near = self.up[hits] & (z >= level - REST_TOL) & (z <= level + CLEAR_GAP)
+        return float(z[near].max()) if near.any() else level
 
     def enclosed(self, cells: np.ndarray, level: float) -> bool:
         """Whether a point just above `level` lies inside a closed solid over any of `cells`
         (an odd number of hits above it): a seam between two stacked boxes is no surface."""
-        above = np.isin(self.cell, cells) & (self.z > level + 1e-4)
+        hits = self.hits_in(cells)
+        above = hits[self.z[hits] > level + 1e-4]
         counts = np.bincount(self.cell[above], minlength=self.shape[0] * self.shape[1])[cells]
         return bool((counts % 2).any())
 
     def supported(self, cells: np.ndarray, level: float) -> np.ndarray:
         """Which of `cells` have an up-facing hit within REST_TOL below `level` (or at it)."""
-        near = self.up & (self.z >= level - REST_TOL) & (self.z <= level + CLEAR_GAP)
-        return np.isin(cells, self.cell[near])
+        hits = self.hits_in(cells)
+        z = self.z[hits]
+        near = self.up[hits] & (z >= level - REST_TOL) & (z <= level + CLEAR_GAP)
+        return np.isin(cells, self.cell[hits[near]])
 
 
 def heightfield(

@@ -54,6 +54,9 @@ class Obstacles:
     """Everything a new thing must keep out of: placed items' boxes and people's vertices."""
 
     boxes: list[tuple[str, UprightBox]] = field(default_factory=list)  # (entity id, box)
+    _index: np.ndarray = field(
+        default_factory=lambda: np.zeros((0, 5))
+    )  # boxes' centres, radii, half heights
     people: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)  # (lo, hi, points)
 
     def add_item(self, item: Item) -> None:
@@ -62,8 +65,21 @@ class Obstacles:
     def add_person(self, vertices: np.ndarray) -> None:
         self.people.append((vertices.min(0), vertices.max(0), vertices))
 
+    def _near(self, box: UprightBox) -> list[int]:
+        """Indices of the boxes whose bounding cylinders meet this box's (a cheap first cut)."""
+        if len(self._index) != len(self.boxes):
+            self._index = np.array(
+                [[*b.centre, float(np.linalg.norm(b.half[:2])), b.half[2]] for _, b in self.boxes]
+            ).reshape(-1, 5)
+        a = self._index
+        reach = np.hypot(a[:, 0] - box.centre[0], a[:, 1] - box.centre[1])
+        meet = (reach < a[:, 3] + np.linalg.norm(box.half[:2])) & (
+            np.abs(a[:, 2] - box.centre[2]) < a[:, 4] + box.half[2]
+        )
+        return np.nonzero(meet)[0].tolist()
+
     def free(self, box: UprightBox, ignore: frozenset[str] = frozenset()) -> bool:
-        if any(eid not in ignore and overlap(box, other) for eid, other in self.boxes):
+        if any(self.boxes[i][0] not in ignore and overlap(box, self.boxes[i][1]) for i in self._near(box)):
             return False
         grown = box.grown(PERSON_GAP)
         reach = float(np.linalg.norm(grown.half[:2]))
