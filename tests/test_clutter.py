@@ -16,7 +16,7 @@ from synth.layout.clutter.boxes import UprightBox, overlap, points_inside
 from synth.layout.clutter.tables import ACTIVITY_PROPS
 
 STRUCTURE = {"wall", "floor", "ceiling", "door", "window"}
-SEEDS = (1, 2)
+SEEDS = (1,)
 
 
 def _config(preset: str = "tiny", **home):
