@@ -178,6 +178,13 @@ def test_the_clutter_randomizer_draws_a_density_per_scene() -> None:
     assert clutter_density([r], 3, 1.0) == clutter_density([r], 3, 1.0)
     with pytest.raises(ValueError, match="density must lie within"):
         ClutterRandomizer(density=(0.5, 9.0))
+    # Composition draws it; the manifest's randomizer entry reports it.
+    from synth.randomizers import randomize_scene
+
+    config = _config().model_copy(update={"randomizers": [r]})
+    scene = compose(config, SEEDS[0])
+    _, draws = randomize_scene(config.randomizers, scene, SEEDS[0])
+    assert draws["clutter"] == {"density": clutter_density([r], SEEDS[0], 1.0)}
 
 
 def test_activity_props_stand_within_reach(scenes) -> None:

@@ -47,6 +47,7 @@ class ComposedScene:
     textures: dict[str, np.ndarray]
     bodies: dict[str, object] = field(default_factory=dict)
     lighting: object | None = None
+    clutter_density: float | None = None  # the clutter stage's density, when just composed
 
 
 def stage_generators(seed: int, attempt: int = 0) -> dict[str, np.random.Generator]:
@@ -88,6 +89,7 @@ def compose(config: SynthConfig, seed: int, manifest=None, *, attempt: int = 0) 
         rngs["faces"],
         body_shapes(config.randomizers, seed),
     )
+    density = clutter_density(config.randomizers, seed, config.home.clutter)
     clutter = place_clutter(
         layout.home,
         layout.rooms,
@@ -95,13 +97,15 @@ def compose(config: SynthConfig, seed: int, manifest=None, *, attempt: int = 0) 
         structure,
         people,
         held,
-        clutter_density(config.randomizers, seed, config.home.clutter),
+        density,
         rngs["clutter"],
         config.home.ceiling_height_m,
         config.home.wall_thickness_m / 2,
     )
     items = [*layout.home.items, *held, *clutter]
-    return assemble(config, seed, layout.rooms, layout.openings, structure, items, people)
+    scene = assemble(config, seed, layout.rooms, layout.openings, structure, items, people)
+    scene.clutter_density = density
+    return scene
 
 
 def compose_layout(

@@ -2,7 +2,8 @@
 of the clutter stage (synth/home/clutter_stage.py) in place of the config's `home.clutter`.
 
 Drawn inside composition (like body shapes), from the randomizer's own stream
-(`[seed, 5, crc32("clutter"), 2]`), since what is placed changes masks, clouds and queries.
+(`[seed, 5, crc32("clutter"), 2]`), since what is placed changes masks, clouds and queries;
+the manifest's randomizer entry reports the drawn density.
 """
 
 from __future__ import annotations
@@ -25,3 +26,8 @@ class ClutterRandomizer(Randomizer):
 
     def draw_density(self, rng: np.random.Generator) -> float:
         return round(uniform(rng, self.density), 4)
+
+    def scene(self, scene, rng: np.random.Generator):
+        """Draws nothing here (composition drew it); reports the density for the manifest."""
+        density = getattr(scene, "clutter_density", None)
+        return scene, ({} if density is None else {"density": density})
