@@ -32,6 +32,7 @@ from synth.render.pyrender_scene import (
 
 _OFFSCREEN = None  # the process's one pyrender.OffscreenRenderer
 FACE_MARGIN_M = 0.1  # what a face may move beyond the still body's bounds (a jaw moves ~2 cm)
+CULL_MARGIN_M = 0.05  # metres an entity's bounds grow before the frame leaves it out as unseen
 
 
 @dataclass
@@ -278,6 +279,24 @@ class FrameRenderer:
         corners = box_corners(self.scene, entity_id, margin)
         return box_may_be_visible(corners, camera_to_world, self.intrinsics)
 
+    def hide_out_of_view(self, camera_to_world: np.ndarray) -> list:
+        """Hide the meshes of every entity wholly outside the view (its bounds grown by
+        CULL_MARGIN_M) and return them, for the caller to show again after its passes.
+
+        pyrender draws every visible mesh, each with its own calls, so a home's many small
+        things cost every frame though the camera sees one room. A mesh wholly outside the
+        frustum draws no fragment, so the frame is the same bytes without it. The sun's shadow
+        maps are drawn before this, from every mesh, as they were."""
+        hidden = []
+        for entity_id, nodes in self.scene.nodes.items():
+            if self.may_see(entity_id, camera_to_world, margin=CULL_MARGIN_M):
+                continue
+            for node in nodes:
+                if node.mesh.is_visible:
+                    node.mesh.is_visible = False
+                    hidden.append(node.mesh)
+        return hidden
+
     def render(self, camera_to_world: np.ndarray) -> FrameImages:
         """Render the current scene from a camera-to-world pose in OpenCV camera axes."""
         import pyrender
@@ -290,10 +309,15 @@ class FrameRenderer:
         # Shadows in the colour pass only: pyrender draws no shadow maps for the SEG pass, and
         # the masks and depth come from that one, so they are the same with and without.
         colour_flags = pyrender.RenderFlags.SHADOWS_SPOT if rs.sun_shadows else pyrender.RenderFlags.NONE
-        rgb, _ = self.renderer.render(rs.scene, colour_flags | COLOUR_ONLY)
-        # Depth from the segmentation pass: drawn without multisampling, it is sampled at pixel
-        # centres like the masks, while the colour pass's depth is one off-centre MSAA sample.
-        seg, depth = self.renderer.render(rs.scene, pyrender.RenderFlags.SEG, rs.seg_colors)
+        hidden = self.hide_out_of_view(camera_to_world)
+        try:
+            rgb, _ = self.renderer.render(rs.scene, colour_flags | COLOUR_ONLY)
+            # Depth from the segmentation pass: drawn without multisampling, it is sampled at pixel
+            # centres like the masks, while the colour pass's depth is one off-centre MSAA sample.
+            seg, depth = self.renderer.render(rs.scene, pyrender.RenderFlags.SEG, rs.seg_colors)
+        finally:
+            for mesh in hidden:
+                mesh.is_visible = True
         self.render_seconds += time.perf_counter() - start
         instance = decode_instance(seg)
         return FrameImages(
