@@ -134,7 +134,7 @@ def new_scenarios():
 
     rooms = ["living_room", "kitchen", "bedroom"]
     asks = [
-        (["talking_across_rooms", "visiting_in_bed", "handing_over"], (1, 6), 3),
+        (["talking_across_rooms", "visiting_in_bed", "handing_over"], (1, 6), 4),
         (["napping_in_bed"], (1, 1), 1),
     ]
     out = []

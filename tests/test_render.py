@@ -150,7 +150,7 @@ def talking_scene():
     # the scene asks for a conversation by name, so scenario drawing elsewhere cannot take it away
     data = load_config("tiny").model_dump()
     data["people"]["required_scenarios"] = ["conversation"]
-    composed = compose(SynthConfig.model_validate(data), 2)
+    composed = compose(SynthConfig.model_validate(data), 3)
     speakers = [h for h in composed.record.humans if h.speaking]
     assert speakers, "the scene has a conversation"
     return composed

@@ -83,12 +83,13 @@ def test_same_rng_same_path(scene) -> None:
 
 @pytest.fixture(scope="module")
 def split_room() -> tuple[SceneRecord, object]:
-    """Scene 6 of the small preset's batch seed 0: the bedroom holds one person at one end and
-    two at the other, which no single view holds. The planner used to watch the pair only and
-    fail at 10 and at 60 frames."""
+    """Scene 4 of the small preset's batch seed 0: the bedroom holds one person at one end and
+    two at the other, which no single view holds (scene 6 did before issue 27's people drew
+    their gestures and held things). The planner used to watch the pair only and fail at 10
+    and at 60 frames."""
     from synth.batch.scene_plans import plan_batch
 
-    plan = plan_batch(load_config("small"), 8, 0)[6]
+    plan = plan_batch(load_config("small"), 8, 0)[4]
     return compose(plan.config, plan.seed).record, plan.config
 
 
