@@ -22,7 +22,7 @@ from synth.layout import InvalidDraw
 from synth.layout.clutter.spots import Obstacles, Support, on_support, standing_free
 from synth.layout.clutter.tables import ACTIVITY_PROPS, CURTAIN_SHARE, FLOORS, SURFACES, WALLS, Choices
 from synth.layout.furniture import HomeBuilder, keepouts_for
-from synth.layout.placement import Item, RoomBuilder
+from synth.layout.placement import Item, RoomBuilder, footprint, overlaps
 
 TRIES = 12
 WALL_HEIGHT = (1.25, 1.75)  # metres: where the centre of a picture or clock hangs
@@ -206,9 +206,9 @@ def _hang(
     of the room's openings and of everything placed; its parent the wall entity behind it."""
     size = np.asarray(built.size, float)
     x, y, yaw = space.wall_spot(side, size, along, gap=0.0)
-    fp = _rect(x, y, size, yaw)
+    fp = footprint(x, y, size, yaw)
     for zone, low, high in _opening_zones(room, openings):
-        if _rects_overlap(fp, zone) and not (z + size[2] <= low or high <= z):
+        if overlaps(fp, zone) and not (z + size[2] <= low or high <= z):
             return None
     if not _inside(space, fp):
         return None
@@ -224,24 +224,20 @@ def _behind(x: float, y: float, z: float, yaw: float, depth: float) -> np.ndarra
     return np.array([x, y, z]) - np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * depth
 
 
-def _rects_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    return not (a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1])
-
-
-def _rect(x: float, y: float, size: np.ndarray, yaw: float) -> np.ndarray:
-    quarter = round(yaw / (math.pi / 2)) % 2
-    w, d = (size[1], size[0]) if quarter else (size[0], size[1])
-    return np.array([x - w / 2, y - d / 2, x + w / 2, y + d / 2])
+def _wall_sides(state: _State, space: RoomBuilder, size: np.ndarray):
+    """TRIES draws of a wall side, each given with the range along it where an asset of `size`
+    fits; a side too short for it uses up its draw."""
+    for _ in range(TRIES):
+        side = SIDES[int(state.rng.integers(4))]
+        lo, hi = space.wall_range(side, size)
+        if hi >= lo:
+            yield side, lo, hi
 
 
 def _on_wall(state: _State, room: Room, space: RoomBuilder, openings, walls, kind: str) -> Item | None:
     built = state.home.make(kind, state.rng)
     size = np.asarray(built.size, float)
-    for _ in range(TRIES):
-        side = SIDES[int(state.rng.integers(4))]
-        lo, hi = space.wall_range(side, size)
-        if hi < lo:
-            continue
+    for side, lo, hi in _wall_sides(state, space, size):
         z = float(state.rng.uniform(*WALL_HEIGHT)) - size[2] / 2
         item = _hang(
             state, room, space, openings, walls, kind, built, side, float(state.rng.uniform(lo, hi)), z
@@ -269,7 +265,7 @@ def _curtains(state: _State, room: Room, space: RoomBuilder, openings, walls, ce
             built = state.home.make("curtain", state.rng, size=(width, depth, height))
             s = along + sign * (o.width / 2 + width / 2 + OPENING_MARGIN + 0.01)
             x, y, yaw = space.wall_spot(side, np.array([width, depth, height]), s, gap=0.02)
-            if not _inside(space, _rect(x, y, np.array([width, depth, height]), yaw)):
+            if not _inside(space, footprint(x, y, np.array([width, depth, height]), yaw)):
                 continue
             pose = standing_free(built, x, y, rail - height, yaw, state.obstacles)
             if pose is None:
@@ -300,15 +296,11 @@ def _on_floor(state: _State, room: Room, space: RoomBuilder, doors, floor_id: st
     """`kind` standing on the floor with its back to a wall, turned a little."""
     built = state.home.make(kind, state.rng)
     size = np.asarray(built.size, float)
-    for _ in range(TRIES):
-        side = SIDES[int(state.rng.integers(4))]
-        lo, hi = space.wall_range(side, size)
-        if hi < lo:
-            continue
+    for side, lo, hi in _wall_sides(state, space, size):
         x, y, yaw = space.wall_spot(
             side, size, float(state.rng.uniform(lo, hi)), gap=float(state.rng.uniform(0.02, 0.06))
         )
-        if not _inside(space, _rect(x, y, size, yaw)):
+        if not _inside(space, footprint(x, y, size, yaw)):
             continue
         pose = standing_free(built, x, y, 0.0, yaw, state.obstacles, keepouts=doors)
         if pose is not None:

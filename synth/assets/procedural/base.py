@@ -80,6 +80,11 @@ def register(name: str, **defaults: ParamDefault) -> Callable[[Generator], Gener
     return add
 
 
+def choose(rng: np.random.Generator, options):
+    """One of `options`, drawn alike (one integer from the stream)."""
+    return options[int(rng.integers(len(options)))]
+
+
 def anchor(
     kind: AnchorKind, position: tuple[float, float, float], facing: tuple[float, float, float]
 ) -> Anchor:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from synth.assets.procedural.base import AssetGeometry, GenParams, anchor, register
+from synth.assets.procedural.base import AssetGeometry, GenParams, anchor, choose, register
 from synth.assets.procedural.shapes import Parts, box, cylinder, ellipsoid, lathe, rod, rounded_box, torus_xz
 from synth.assets.textures import GLASS, PAGES, PLASTIC_DARK, SCREEN, Finish, fabric, plain
 
@@ -42,7 +42,7 @@ _FINISHES: dict[str, list[Finish]] = {
 
 def _finish(p: GenParams, key: str, rng: np.random.Generator) -> Finish:
     options = _FINISHES[p.text(key)]
-    return options[int(rng.integers(len(options)))]
+    return choose(rng, options)
 
 
 @register("vessel", shape="bottle", finish="glass", contents="none")
@@ -64,7 +64,7 @@ def vessel(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeo
         stem = plain("stems", Finish((0.25, 0.45, 0.15), 0.8))
         bloom = plain(
             "blooms",
-            Finish([(0.9, 0.3, 0.4), (0.95, 0.85, 0.3), (0.95, 0.95, 0.95)][int(rng.integers(3))], 0.7),
+            Finish(choose(rng, [(0.9, 0.3, 0.4), (0.95, 0.85, 0.3), (0.95, 0.95, 0.95)]), 0.7),
         )
         for k in range(5):
             a = 2.4 * k + rng.uniform(-0.3, 0.3)
@@ -184,7 +184,7 @@ def fruit(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeom
         )
     else:
         colours = {"apple": [(0.7, 0.08, 0.06), (0.45, 0.65, 0.12)], "orange": [(0.95, 0.5, 0.05)]}[kind]
-        colour = colours[int(rng.integers(len(colours)))]
+        colour = choose(rng, colours)
         parts.add(
             plain("skin", Finish(colour, 0.45)),
             ellipsoid((0, 0, 0.45 * h), (w / 2, d / 2, 0.45 * h), subdivisions=2),
@@ -199,7 +199,7 @@ def soft(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeome
     w, d, h = size
     shape = p.text("shape")
     tones = [(0.75, 0.3, 0.25), (0.3, 0.45, 0.6), (0.85, 0.8, 0.65), (0.35, 0.55, 0.35), (0.55, 0.4, 0.6)]
-    colour = Finish(tones[int(rng.integers(len(tones)))], 0.9)
+    colour = Finish(choose(rng, tones), 0.9)
     parts = Parts()
     cloth = fabric("cloth", colour, p.palette)
     if shape == "cushion":
@@ -228,9 +228,7 @@ def soft(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeome
 def shoes(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeometry:
     """A pair of shoes side by side, toes toward +Y: a sole, an upper and an opening."""
     w, d, h = size
-    upper_colour = [(0.9, 0.9, 0.9), (0.1, 0.1, 0.12), (0.4, 0.25, 0.15), (0.2, 0.3, 0.55)][
-        int(rng.integers(4))
-    ]
+    upper_colour = choose(rng, [(0.9, 0.9, 0.9), (0.1, 0.1, 0.12), (0.4, 0.25, 0.15), (0.2, 0.3, 0.55)])
     sole = plain(
         "sole", Finish((0.92, 0.92, 0.9) if p.text("style") == "sneaker" else (0.15, 0.12, 0.1), 0.7)
     )
@@ -248,7 +246,7 @@ def bag(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeomet
     """A backpack (rounded body, front pocket, straps at the back) or a handbag (body and handles)."""
     w, d, h = size
     colour = Finish(
-        [(0.15, 0.2, 0.35), (0.5, 0.15, 0.12), (0.25, 0.25, 0.25), (0.55, 0.4, 0.25)][int(rng.integers(4))],
+        choose(rng, [(0.15, 0.2, 0.35), (0.5, 0.15, 0.12), (0.25, 0.25, 0.25), (0.55, 0.4, 0.25)]),
         0.7,
     )
     body = plain("body", colour)
@@ -276,7 +274,7 @@ def toy(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> AssetGeomet
     kind = p.text("kind")
     parts = Parts()
     if kind == "ball":
-        colour = [(0.85, 0.15, 0.1), (0.1, 0.4, 0.85), (0.95, 0.8, 0.1)][int(rng.integers(3))]
+        colour = choose(rng, [(0.85, 0.15, 0.1), (0.1, 0.4, 0.85), (0.95, 0.8, 0.1)])
         parts.add(
             plain("ball", Finish(colour, 0.4)),
             ellipsoid((0, 0, h / 2), (w / 2, d / 2, h / 2), subdivisions=2),
@@ -312,7 +310,7 @@ def frame_standing(size: np.ndarray, p: GenParams, rng: np.random.Generator) -> 
     parts = Parts()
     t = min(0.015, d / 3)
     parts.add(plain("frame", p.palette.frame), box((-w / 2, -t / 2, 0), (w / 2, t / 2, h)))
-    photo = [(0.6, 0.7, 0.85), (0.8, 0.65, 0.5), (0.5, 0.7, 0.5)][int(rng.integers(3))]
+    photo = choose(rng, [(0.6, 0.7, 0.85), (0.8, 0.65, 0.5), (0.5, 0.7, 0.5)])
     parts.add(
         plain("photo", Finish(photo, 0.3)), box((-0.4 * w, t / 2, 0.1 * h), (0.4 * w, t / 2 + 0.001, 0.9 * h))
     )

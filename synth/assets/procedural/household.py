@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from synth.assets.procedural.base import AssetGeometry, GenParams, anchor, register
+from synth.assets.procedural.base import AssetGeometry, GenParams, anchor, choose, register
 from synth.assets.procedural.shapes import Parts, box, cylinder, ellipsoid, lathe, rod, rounded_box, torus_xz
 from synth.assets.textures import CHROME, GLASS, PLASTIC_DARK, SCREEN, Finish, fabric, plain
 
 
 def _pick(rng: np.random.Generator, options: list) -> Finish:
-    c = options[int(rng.integers(len(options)))]
+    c = choose(rng, options)
     return c if isinstance(c, Finish) else Finish(c, 0.5)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from synth.layout.clutter.boxes import UprightBox, box_of_item, overlap, points_inside
 from synth.layout.clutter.heightfield import Heightfield, cells_under, heightfield
-from synth.layout.placement import Item, pose_matrix
+from synth.layout.placement import Item, overlaps, pose_matrix
 
 SUPPORTED_SHARE = 0.6  # of the cells under a thing that must hold it (and the one under its centre)
 HEADROOM = 0.01  # metres kept free above a thing on a shelf or under a table top above it
@@ -125,7 +125,7 @@ def standing_free(
     box = UprightBox(np.array([x, y, z + size[2] / 2]), size / 2, yaw)
     corners = box.corners_xy()
     lo, hi = corners.min(0), corners.max(0)
-    if any(not (hi[0] <= k[0] or k[2] <= lo[0] or hi[1] <= k[1] or k[3] <= lo[1]) for k in keepouts):
+    if any(overlaps(np.array([*lo, *hi]), k) for k in keepouts):
         return None
     return pose if obstacles.free(box) else None
 
