@@ -15,6 +15,17 @@ import numpy as np
 NOT_BLOCKING = frozenset({"rug", "floor", "ceiling", "wall", "door", "window"})
 
 
+def floor_ids(record) -> frozenset[str]:
+    """The ids of a scene record's floor entities."""
+    return frozenset(o.id for o in record.objects if o.semantic_class == "floor")
+
+
+def stands_on_floor(obj, floors: frozenset[str]) -> bool:
+    """Whether an object stands on the floor rather than on another object: no parent, or a
+    floor entity (`floor_ids`) as its parent (a bin, a pair of shoes)."""
+    return obj.parent is None or obj.parent in floors
+
+
 def disk(radius_cells: float) -> np.ndarray:
     """A boolean disk structuring element of `radius_cells` (cells, not metres), odd-sized."""
     r = math.ceil(radius_cells - 1e-9)

@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from s3dsg.errors import InputError
-from s3dsg.floor import NOT_BLOCKING, disk
+from s3dsg.floor import NOT_BLOCKING, disk, floor_ids, stands_on_floor
 from s3dsg.geometry import Box3D
 from s3dsg.graph import SocialSceneGraph
 from s3dsg.scene import SceneRecord
@@ -223,7 +223,7 @@ def _blocks(obj, robot_height: float, floors: frozenset[str] = frozenset()) -> b
     """Furniture and things standing on the floor (not structure, not resting on another
     object; `floors`: the floor entities' ids) that reach down below the robot's height."""
     return (
-        (obj.parent is None or obj.parent in floors)
+        stands_on_floor(obj, floors)
         and obj.category != "structure"
         and obj.semantic_class not in NOT_BLOCKING
         and float(obj.box.corners()[:, 2].min()) <= robot_height
@@ -246,7 +246,7 @@ def from_scene(record: SceneRecord, config: OccupancyConfig | None = None) -> Oc
     things = np.zeros(shape, bool)
     for room in record.rooms:
         _fill_box(grid, floor, Box3D.from_bounds((*room.lower, -0.1), (*room.upper, 0.0)))
-    floors = frozenset(o.id for o in record.objects if o.semantic_class == "floor")
+    floors = floor_ids(record)
     for obj in record.objects:
         if obj.semantic_class == "wall":
             _fill_box(grid, walls, obj.box)

@@ -10,7 +10,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from s3dsg.floor import NOT_BLOCKING, disk
+from s3dsg.floor import NOT_BLOCKING, disk, floor_ids, stands_on_floor
 from s3dsg.scene import SceneRecord
 from synth.assets.procedural.structure import open_leaf_outlines
 from synth.layout import InvalidDraw
@@ -43,14 +43,14 @@ class Grid:
         g = cls(floor, walls, lo)
         for room in record.rooms:
             floor[g.box_cells(*room.lower, *room.upper)] = True
-        floors = {o.id for o in record.objects if o.semantic_class == "floor"}
+        floors = floor_ids(record)
         for obj in record.objects:
             fp = _footprint(obj)
             if obj.semantic_class == "wall":
                 walls[g.box_cells(*fp)] = True
             elif obj.category != "structure" and obj.semantic_class not in NOT_BLOCKING:
                 solid[g.box_cells(*fp)] = True
-                if obj.parent is None or obj.parent in floors:  # on the floor: in the way
+                if stands_on_floor(obj, floors):  # furniture and floor things are in the way
                     blocked[g.box_cells(*fp)] = True
         for o in record.openings:
             if o.kind == "door":  # the doorway is floor, not wall
